@@ -81,7 +81,7 @@ Result<RenderedCt> RenderCt(const CtScene& scene, const ImageGeometry& g, const 
                            {.wavelength_mm = 3.0, .octaves = 2, .gain = 0.6});
   const FractalNoise tex_l(SubSeed(a.noise_seed, "texture-L"),
                            {.wavelength_mm = 3.0, .octaves = 2, .gain = 0.6});
-  const FractalNoise soft(SubSeed(a.noise_seed, "soft"), {.wavelength_mm = 9.0, .octaves = 2, .gain = 0.5});
+  const FractalNoise soft(SubSeed(a.noise_seed, "soft"), {.wavelength_mm = 9.0, .octaves = 1});
   std::vector<PreparedBody> bodies;
   for (const RenderBody& b : scene.bodies) {
     const ScalarGrid& grid = b.cell != nullptr ? *b.cell : b.bone->sdf;
@@ -111,6 +111,7 @@ Result<RenderedCt> RenderCt(const CtScene& scene, const ImageGeometry& g, const 
   const double noise_pre = a.noise_sigma_hu / std::sqrt(sum2(kx) * sum2(ky) * sum2(kz));
   const uint64_t noise_seed = SubSeed(a.noise_seed, "ct-noise");
   const LimbOutline& limb = scene.limb;
+  const Eigen::Vector3d step_x = g.direction.col(0) * sp.x();
 
   tbb::parallel_for(tbb::blocked_range<int>(0, g.size.z(), 1), [&](const tbb::blocked_range<int>& r) {
     std::vector<const PreparedBody*> slice_bodies;
@@ -129,10 +130,20 @@ Result<RenderedCt> RenderCt(const CtScene& scene, const ImageGeometry& g, const 
         if (b.world_box.intersects(slice)) slice_bodies.push_back(&b);
       }
       for (int j = 0; j < g.size.y(); ++j) {
+        // World and limb-frame positions step linearly along a row.
+        const Eigen::Vector3d row_start = g.IndexToWorld(Eigen::Vector3d(0, j, k));
+        const Eigen::Vector3d limb_start = limb.scanner_to_body.Apply(row_start) - limb.center_mm;
+        const double m0 = limb_start.dot(limb.medial), a0 = limb_start.dot(limb.anterior);
+        const double s0 = limb_start.dot(limb.superior);
+        const Eigen::Vector3d limb_step = limb.scanner_to_body.rotation * step_x;
+        const double dm = limb_step.dot(limb.medial), da = limb_step.dot(limb.anterior);
+        const double ds = limb_step.dot(limb.superior);
         for (int i = 0; i < g.size.x(); ++i) {
-          const Eigen::Vector3d q = g.IndexToWorld(Eigen::Vector3d(i, j, k));
+          const Eigen::Vector3d q = row_start + i * step_x;
           // Soft tissue or air.
-          const double skin_depth = LimbDepth(limb, q);
+          const double grow = 1.0 + limb.widening_per_mm * std::max(0.0, s0 + i * ds);
+          const double skin_depth = -EllipseDistance(m0 + i * dm, a0 + i * da, limb.half_width_mm * grow,
+                                                     limb.half_depth_mm * grow);
           double soft_hu = a.air_hu;
           if (skin_depth > -pixel) {
             double tissue;

@@ -7,9 +7,9 @@
 // the distal tibia, evaluated in a warped space (p + roughness * V(p), V a
 // smooth fractal vector field of 12, 6 and 3 mm octaves), which makes the
 // cell boundaries rough, meandering fracture surfaces. The warp is mild
-// enough (|dV| ~ 0.4/mm per mm of roughness) to fold space only rarely. Every fragment is one 6-connected component (islands are
-// merged into the neighbour they share most faces with) and at least
-// min_fragment_mm3; otherwise new seeds are drawn.
+// enough (|dV| ~ 0.4/mm per mm of roughness) to fold space only rarely. Every fragment is one 6-connected
+// component (islands are merged into the neighbour they share most faces with) and at least min_fragment_mm3;
+// otherwise new seeds are drawn.
 //
 // Each fragment is stored as a cell function c_f on the tibia's lattice over
 // the fragment's box: negative inside the cell, about the distance to the
@@ -29,10 +29,10 @@ namespace fracrecon::phantom {
 
 struct FractureOptions {
   uint64_t seed = 1;
-  int fragments = 5;                   // K, including the base; 3..12
+  int fragments = 5;                    // K, including the base; 3..12
   double roughness_mm = 1.5;            // warp amplitude of the fracture surfaces, 0..3
   double roughness_wavelength_mm = 12;  // coarsest octave (then 6 and 3 mm)
-  double cut_height_min_mm = 30.0;     // base cut height above the plafond (on the axis)
+  double cut_height_min_mm = 30.0;      // base cut height above the plafond (on the axis)
   double cut_height_max_mm = 48.0;
   double cut_tilt_max_deg = 20.0;
   double min_fragment_mm3 = 300.0;  // a smaller piece makes the draw start again

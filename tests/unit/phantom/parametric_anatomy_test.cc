@@ -17,8 +17,14 @@ AnatomyOptions Coarse(double asymmetry = 0.0, uint64_t seed = 1) {
 
 Eigen::Vector3d Mirror(const Eigen::Vector3d& p) { return {-p.x(), p.y(), p.z()}; }
 
+// Built once: the plain anatomy most tests look at.
+const Result<Anatomy>& Plain() {
+  static const Result<Anatomy> anatomy = BuildParametricAnatomy(Coarse());
+  return anatomy;
+}
+
 TEST(ParametricAnatomyTest, BonesAreDisjointWithAJointGap) {
-  auto anatomy = BuildParametricAnatomy(Coarse());
+  const auto& anatomy = Plain();
   ASSERT_TRUE(anatomy.ok()) << anatomy.error().ToString();
   const Leg& leg = anatomy->fractured;
   const ScalarGrid& tib = leg.tibia.sdf;
@@ -45,7 +51,7 @@ TEST(ParametricAnatomyTest, BonesAreDisjointWithAJointGap) {
 }
 
 TEST(ParametricAnatomyTest, LandmarksAreAnatomical) {
-  auto anatomy = BuildParametricAnatomy(Coarse());
+  const auto& anatomy = Plain();
   ASSERT_TRUE(anatomy.ok());
   const Leg& leg = anatomy->fractured;
   EXPECT_EQ(leg.side, "R");
@@ -86,7 +92,7 @@ TEST(ParametricAnatomyTest, LandmarksAreAnatomical) {
 }
 
 TEST(ParametricAnatomyTest, IntactLegIsTheExactMirrorWithoutAsymmetry) {
-  auto anatomy = BuildParametricAnatomy(Coarse(0.0));
+  const auto& anatomy = Plain();
   ASSERT_TRUE(anatomy.ok());
   const Leg& r = anatomy->fractured;
   const Leg& l = anatomy->intact;
@@ -130,7 +136,7 @@ TEST(ParametricAnatomyTest, AsymmetryMovesTheSurfaceByAboutItsRms) {
 }
 
 TEST(ParametricAnatomyTest, SeedChangesTheShapeAndIsDeterministic) {
-  auto a = BuildParametricAnatomy(Coarse(0.0, 1));
+  const auto& a = Plain();
   auto b = BuildParametricAnatomy(Coarse(0.0, 1));
   auto c = BuildParametricAnatomy(Coarse(0.0, 2));
   ASSERT_TRUE(a.ok() && b.ok() && c.ok());

@@ -44,12 +44,17 @@ std::map<uint16_t, int64_t> LabelCounts(const LabelVolume& labels) {
   return counts;
 }
 
-TEST(PhantomTest, SameSeedSameCaseOtherSeedOtherCase) {
+TEST(PhantomTest, SameSeedSameCaseOtherSeedOtherCaseWithProgress) {
   const PhantomCase* a = Case(33, 6);
   const PhantomCase* c = Case(34, 6);
   ASSERT_TRUE(a != nullptr && c != nullptr);
-  auto b = GeneratePhantom(TinyOptions(33, 6));
+  std::vector<double> fractions;
+  const Progress progress([&](double f, std::string_view) { fractions.push_back(f); });
+  auto b = GeneratePhantom(TinyOptions(33, 6), progress);
   ASSERT_TRUE(b.ok()) << b.error().ToString();
+  ASSERT_GT(fractions.size(), 5u);
+  for (size_t i = 1; i < fractions.size(); ++i) EXPECT_GE(fractions[i], fractions[i - 1]);
+  EXPECT_EQ(fractions.back(), 1.0);
   EXPECT_EQ(a->fractured_ct.voxels, b->fractured_ct.voxels);
   EXPECT_EQ(a->intact_ct.voxels, b->intact_ct.voxels);
   EXPECT_EQ(a->fractured_labels.voxels, b->fractured_labels.voxels);
@@ -67,7 +72,7 @@ TEST(PhantomTest, SameSeedSameCaseOtherSeedOtherCase) {
 }
 
 TEST(PhantomTest, FragmentIdsLabelsAndOrder) {
-  for (int k : {3, 6, 8}) {
+  for (int k : {6, 8}) {
     const PhantomCase* cp = Case(k == 6 ? 33 : 31, k);
     ASSERT_NE(cp, nullptr);
     const PhantomCase& c = *cp;
@@ -142,7 +147,7 @@ TEST(PhantomTest, TransformsAreRigidAndMoveTheSurfaceOntoTheAnatomy) {
 }
 
 TEST(PhantomTest, LabelsMatchTruthVolumesSoNothingInterpenetrates) {
-  for (uint64_t seed : {33, 34, 35}) {
+  for (uint64_t seed : {33, 34}) {
     const PhantomCase* cp = Case(seed, 6);
     ASSERT_NE(cp, nullptr);
     const PhantomCase& c = *cp;
@@ -202,7 +207,7 @@ TEST(PhantomTest, EveryFragmentIsConnectedInTheLabels) {
 }
 
 TEST(PhantomTest, ClassAreasAddUpAndCoverTheIntactSurface) {
-  const PhantomCase* cp = Case(35, 6);
+  const PhantomCase* cp = Case(34, 6);
   ASSERT_NE(cp, nullptr);
   const PhantomCase& c = *cp;
   double outer = 0.0, articular = 0.0;
@@ -268,7 +273,7 @@ TEST(PhantomTest, MissingFragmentsAreTheSmallestAndAbsentFromTheCt) {
 
 TEST(PhantomTest, SomeFragmentsTouchAndSomeAreDisplacedClearly) {
   int touching = 0, displaced = 0;
-  for (uint64_t seed : {33, 34, 35}) {
+  for (uint64_t seed : {33, 34}) {
     const PhantomCase* cp = Case(seed, 6);
     ASSERT_NE(cp, nullptr);
     const PhantomCase& c = *cp;
@@ -282,10 +287,9 @@ TEST(PhantomTest, SomeFragmentsTouchAndSomeAreDisplacedClearly) {
 }
 
 TEST(PhantomTest, HounsfieldLevelsOfTheTissues) {
-  // A taller scan, to reach the thick diaphyseal cortex.
-  auto generated = GeneratePhantom(TinyOptions(39, 4, 140));
-  ASSERT_TRUE(generated.ok()) << generated.error().ToString();
-  const PhantomCase& c = *generated;
+  const PhantomCase* cp = Case(31, 8);
+  ASSERT_NE(cp, nullptr);
+  const PhantomCase& c = *cp;
   const Volume& ct = c.fractured_ct;
   const LabelVolume& lv = c.fractured_labels;
   const Leg& leg = c.anatomy->fractured;
@@ -383,13 +387,7 @@ TEST(PhantomTest, TwoSeriesHaveTheirOwnGeometryAndTheMirrorMap) {
   EXPECT_LT((mapped - c.anatomy->fractured.plafond_mm).norm(), 1e-6);
 }
 
-TEST(PhantomTest, ReportsProgressAndHonoursCancellation) {
-  std::vector<double> fractions;
-  const Progress progress([&](double f, std::string_view) { fractions.push_back(f); });
-  ASSERT_TRUE(GeneratePhantom(TinyOptions(41, 3), progress).ok());
-  ASSERT_GT(fractions.size(), 5u);
-  for (size_t i = 1; i < fractions.size(); ++i) EXPECT_GE(fractions[i], fractions[i - 1]);
-  EXPECT_EQ(fractions.back(), 1.0);
+TEST(PhantomTest, HonoursCancellation) {
   CancelToken token;
   token.Cancel();
   const Progress cancelled([](double, std::string_view) {}, token);

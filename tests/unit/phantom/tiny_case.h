@@ -7,7 +7,7 @@
 
 namespace fracrecon::phantom::testing_support {
 
-inline PhantomOptions TinyOptions(uint64_t seed, int fragments = 5, int fractured_slices = 85) {
+inline PhantomOptions TinyOptions(uint64_t seed, int fragments = 5, int fractured_slices = 100) {
   PhantomOptions o;
   o.seed = seed;
   o.fragments = fragments;
