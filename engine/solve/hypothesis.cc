@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include <Eigen/Dense>
@@ -142,6 +143,50 @@ HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoi
   return out;
 }
 
+double MeanPoseDistance(const OrientedPoints& samples, const RigidTransform& a, const RigidTransform& b) {
+  const Eigen::Index n = samples.points.rows();
+  if (n == 0) return 0.0;
+  double sum = 0.0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = samples.points.row(i).transpose();
+    sum += (a.Apply(p) - b.Apply(p)).norm();
+  }
+  return sum / static_cast<double>(n);
+}
+
+namespace {
+
+std::vector<HypothesisOutcome> TestBatch(const std::vector<RigidTransform>& poses, int b0, int b1,
+                                         const OrientedPoints& fragment_samples, const IcpTarget& target,
+                                         const std::vector<uint8_t>* occupied, const StagedTestOptions& options) {
+  std::vector<HypothesisOutcome> outcomes(static_cast<size_t>(b1 - b0));
+  tbb::parallel_for(tbb::blocked_range<int>(b0, b1, 1), [&](const tbb::blocked_range<int>& r) {
+    for (int i = r.begin(); i < r.end(); ++i) {
+      outcomes[static_cast<size_t>(i - b0)] =
+          TestHypothesis(poses[static_cast<size_t>(i)], fragment_samples, target, occupied, options);
+    }
+  });
+  return outcomes;
+}
+
+// Looks for a passing rival of the winner among `outcomes` (see
+// StagedTestOptions::ambiguity_distance_mm); marks `search` ambiguous.
+void CheckRivals(const std::vector<HypothesisOutcome>& outcomes, const OrientedPoints& samples,
+                 const StagedTestOptions& options, HypothesisSearch& search) {
+  const double winner_error = search.outcome.stage_errors_mm[2];
+  for (const HypothesisOutcome& q : outcomes) {
+    if (!q.passed || search.ambiguous) continue;
+    if (q.stage_errors_mm[2] > options.ambiguity_error_ratio * winner_error) continue;
+    const double d = MeanPoseDistance(samples, q.pose, search.outcome.pose);
+    if (d < options.ambiguity_distance_mm) continue;
+    search.ambiguous = true;
+    search.rival_distance_mm = d;
+    search.rival_error_mm = q.stage_errors_mm[2];
+  }
+}
+
+}  // namespace
+
 HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
                                        const OrientedPoints& fragment_samples, const IcpTarget& target,
                                        const std::vector<uint8_t>* occupied, const StagedTestOptions& options,
@@ -153,12 +198,8 @@ HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
   for (int b0 = 0; b0 < n && !search.placed; b0 += batch) {
     if (progress.cancelled()) break;
     const int b1 = std::min(n, b0 + batch);
-    std::vector<HypothesisOutcome> outcomes(static_cast<size_t>(b1 - b0));
-    tbb::parallel_for(tbb::blocked_range<int>(b0, b1, 1), [&](const tbb::blocked_range<int>& r) {
-      for (int i = r.begin(); i < r.end(); ++i) {
-        outcomes[static_cast<size_t>(i - b0)] = TestHypothesis(poses[static_cast<size_t>(i)], fragment_samples, target, occupied, options);
-      }
-    });
+    std::vector<HypothesisOutcome> outcomes =
+        TestBatch(poses, b0, b1, fragment_samples, target, occupied, options);
     for (int i = b0; i < b1; ++i) {
       HypothesisOutcome& o = outcomes[static_cast<size_t>(i - b0)];
       search.tested = i + 1;
@@ -174,7 +215,15 @@ HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
         search.placed = true;
         search.winner = pick;
         search.tested = b1;
-        search.outcome = std::move(outcomes[static_cast<size_t>(pick - b0)]);
+        search.outcome = outcomes[static_cast<size_t>(pick - b0)];
+        if (options.ambiguity_distance_mm > 0) {
+          CheckRivals(outcomes, fragment_samples, options, search);
+          const int extra_end = std::min(n, b1 + std::max(0, options.ambiguity_extra_batches) * batch);
+          if (!search.ambiguous && b1 < extra_end) {
+            CheckRivals(TestBatch(poses, b1, extra_end, fragment_samples, target, occupied, options),
+                        fragment_samples, options, search);
+          }
+        }
         break;
       }
       ++search.rejected_at_stage[static_cast<size_t>(o.rejected_at_stage)];
@@ -185,7 +234,14 @@ HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
     }
     progress.Report(static_cast<double>(b1) / n, "testing hypotheses");
   }
-  if (!search.placed) {
+  if (search.ambiguous) {
+    search.placed = false;
+    char why[256];
+    std::snprintf(why, sizeof why,
+                  "ambiguous: two poses %.1f mm apart both pass the staged ICP test (final errors %.2f and %.2f mm)",
+                  search.rival_distance_mm, search.outcome.stage_errors_mm[2], search.rival_error_mm);
+    search.why = why;
+  } else if (!search.placed) {
     if (n == 0) {
       search.why = "no hypothesis: no group of at least three geometrically consistent spin-image matches";
     } else {

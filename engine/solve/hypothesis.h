@@ -66,6 +66,16 @@ struct StagedTestOptions {
   // hypotheses in the first batch with any, the one with the smallest final
   // error wins (see docs/decisions/0010-solve-hypotheses.md). [1, inf)
   int batch_size = 16;
+  // Never a confident wrong answer: when another passing pose, at least
+  // ambiguity_distance_mm away from the winner (mean displacement of the
+  // fragment's samples between the two poses), fits almost as well (its final
+  // error <= ambiguity_error_ratio x the winner's), the fragment is left
+  // unplaced as ambiguous. Rivals are looked for among the passing poses of the
+  // winner's batch and of ambiguity_extra_batches batches after it.
+  // ambiguity_distance_mm <= 0 disables the check. ratio [1, inf), batches [0, inf)
+  double ambiguity_distance_mm = 0.0;
+  double ambiguity_error_ratio = 1.25;
+  int ambiguity_extra_batches = 1;
 };
 
 struct HypothesisOutcome {
@@ -92,7 +102,15 @@ struct HypothesisSearch {
   std::array<int, 4> rejected_at_stage = {0, 0, 0, 0};
   HypothesisOutcome outcome;  // the winner's, or the best-scoring failure's (most stages passed)
   std::string why;            // when not placed
+  // Set when a passing winner was refused as ambiguous (placed is then false,
+  // outcome is the refused winner's).
+  bool ambiguous = false;
+  double rival_distance_mm = 0.0;
+  double rival_error_mm = 0.0;
 };
+
+// Mean distance between the fragment's samples moved by `a` and by `b`.
+double MeanPoseDistance(const OrientedPoints& samples, const RigidTransform& a, const RigidTransform& b);
 
 // Tests the poses in order (in parallel batches; the result does not depend on
 // the batch size or thread count) and returns the first that passes.

@@ -280,6 +280,9 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   po.staged.min_inlier_fraction = options.min_inlier_fraction;
   po.staged.max_occupied_fraction = options.max_occupied_fraction;
   po.staged.batch_size = options.hypothesis_batch_size;
+  po.staged.ambiguity_distance_mm = options.ambiguity_distance_gamma * g;
+  po.staged.ambiguity_error_ratio = options.ambiguity_error_ratio;
+  po.staged.ambiguity_extra_batches = options.ambiguity_extra_batches;
 
   // Template on the base.
   auto t0 = Clock::now();
@@ -291,6 +294,9 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
                                        options.template_stage_thresholds_gamma[1] * g,
                                        options.template_stage_thresholds_gamma[2] * g};
   ta.placement.staged.min_inlier_fraction = options.template_min_inlier_fraction;
+  // The template's coarse candidates are compared by their fit anyway (and
+  // the principal-axes fallback competes with them), so no ambiguity refusal.
+  ta.placement.staged.ambiguity_distance_mm = 0.0;
   ta.refine = {.max_iterations = 60, .max_correspondence_distance_mm = options.template_icp_distance_gamma * g};
   ta.residual_gate_mm = options.template_icp_distance_gamma * g;
   FRACRECON_ASSIGN_OR_RETURN(const TemplateAlignment alignment,

@@ -74,6 +74,13 @@ struct SolveOptions {
   double min_inlier_fraction = 0.8;
   double max_occupied_fraction = 0.5;     // of a fragment's points on already occupied template
   int hypothesis_batch_size = 16;
+  // Ambiguity: a fragment with two passing poses this far apart (mean sample
+  // displacement) whose errors are within the ratio is left unplaced rather
+  // than placed maybe wrong (see docs/decisions/0010-solve-hypotheses.md).
+  // 0 disables. ratio [1, inf)
+  double ambiguity_distance_gamma = 3.0;
+  double ambiguity_error_ratio = 1.25;
+  int ambiguity_extra_batches = 1;
   // Template alignment: a contralateral bone is not the patient's own, so its
   // staged thresholds are looser (see docs/decisions/0010-solve-template.md).
   TemplateCoarse template_coarse = TemplateCoarse::kAuto;

@@ -120,8 +120,44 @@ TEST(Solve, DeformedNoisyContralateralTemplateStillPlacesWithinTolerance) {
   const SolveInput in = MakeSolveInput(c, MakeIntact(Bone(), 4, /*deform_mm=*/0.6, /*noise_mm=*/0.3), 6);
   const auto r = Solve(in);
   ASSERT_TRUE(r.ok()) << r.error().ToString();
-  ExpectRecovered(c, *r, 1.5, 5.0);
+  // A template that is not the bone makes some pieces of this round, bumpy
+  // bone fit in two poses; those must be refused, never placed wrong. Every
+  // fragment placed is within tolerance, and most are placed.
+  int placed = 0;
+  for (size_t k = 0; k < c.pieces.size(); ++k) {
+    const FragmentSolveResult& f = r->fragments[k];
+    SCOPED_TRACE("fragment " + f.id);
+    if (f.status != FragmentStatus::kPlaced) {
+      EXPECT_FALSE(f.why_unplaced.empty());
+      EXPECT_TRUE(f.transform.rotation.isIdentity());
+      continue;
+    }
+    ++placed;
+    EXPECT_LT(MeanTre(c.pieces[k].mesh, f.transform, c.pieces[k].truth), 1.5);
+    EXPECT_LT(AngleBetween(f.transform, c.pieces[k].truth) * kDeg, 5.0);
+  }
+  EXPECT_GE(placed, 3) << "of " << c.pieces.size();
   EXPECT_GT(r->template_result.residual_mean_mm, 0.05);  // the template is not the bone
+}
+
+TEST(Solve, AmbiguousFitsAreRefusedNotPlacedWrong) {
+  // Without the ambiguity refusal this case places pieces 100+ degrees wrong
+  // (bench_solve 5 5 5 0: 7 of 24 placements beyond 5 mm TRE); with it, none.
+  int wrong = 0, refused = 0;
+  for (int s = 1; s <= 2; ++s) {
+    const auto c = CutSyntheticBone(Bone(), 5, 100 + s);
+    const auto r = Solve(MakeSolveInput(c, MakeIntact(Bone(), 200 + s, 0.6, 0.3), s));
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    for (size_t k = 0; k < c.pieces.size(); ++k) {
+      const FragmentSolveResult& f = r->fragments[k];
+      if (f.why_unplaced.rfind("ambiguous", 0) == 0) ++refused;
+      if (f.status == FragmentStatus::kPlaced && MeanTre(c.pieces[k].mesh, f.transform, c.pieces[k].truth) > 5.0) {
+        ++wrong;
+      }
+    }
+  }
+  EXPECT_EQ(wrong, 0);
+  EXPECT_GT(refused, 0);  // the refusal is what made the difference here
 }
 
 }  // namespace
