@@ -53,6 +53,16 @@ add_library(fracrecon_vtk INTERFACE)
 target_link_libraries(fracrecon_vtk INTERFACE ${VTK_LIBRARIES})
 
 add_subdirectory(engine)
+if(FRACRECON_SANITIZE)
+  # ITK 5.2's neighbourhood iterators form pointers outside the image buffer
+  # (boundary offsets they never dereference); UBSan's pointer-overflow check
+  # stops on them inside ITK's own headers. The check is off for the adapter
+  # files that instantiate those templates, and on everywhere else.
+  set_source_files_properties(engine/segment/image_filters.cc DIRECTORY engine/segment
+    PROPERTIES COMPILE_OPTIONS -fno-sanitize=pointer-overflow)
+  set_source_files_properties(engine/io/nifti_itk.cc DIRECTORY engine/io
+    PROPERTIES COMPILE_OPTIONS -fno-sanitize=pointer-overflow)
+endif()
 add_subdirectory(client)
 if(FRACRECON_BUILD_BENCH)
   add_subdirectory(bench)

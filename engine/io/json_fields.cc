@@ -42,6 +42,18 @@ void FieldReader::Fail(const std::string& field, const std::string& problem) {
   message_ = source_ + ": " + (field.empty() ? std::string("(document)") : field) + ": " + problem;
 }
 
+bool FieldReader::CheckSchema(const nlohmann::json& doc, std::string_view expected, std::string& schema) {
+  if (!doc.is_object()) {
+    Fail("", "expected a JSON object at the top level");
+    return false;
+  }
+  if (auto v = String(doc, "", "schema", true)) {
+    schema = *v;
+    if (*v != expected) Fail("schema", "\"" + *v + "\" is not \"" + std::string(expected) + "\"");
+  }
+  return ok();
+}
+
 const nlohmann::json* FieldReader::Member(const nlohmann::json& object, const std::string& path,
                                           std::string_view key, bool required) {
   if (!object.is_object()) {

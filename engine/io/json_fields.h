@@ -48,6 +48,10 @@ class FieldReader {
   Error error() const { return MakeError(ErrorCode::kFormat, message_); }
   // Records a problem (the first one wins).
   void Fail(const std::string& field, const std::string& problem);
+  // The opening of every document: a top-level object whose "schema" equals
+  // `expected` (copied to `schema`). False (and a recorded problem) otherwise:
+  // under another schema no other field can be trusted.
+  bool CheckSchema(const nlohmann::json& doc, std::string_view expected, std::string& schema);
 
   // The member `key` of `object` (whose path is `path`), or nullptr when
   // absent; records "missing required field" when `required`.

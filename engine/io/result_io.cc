@@ -283,17 +283,7 @@ Result<ReconstructionResult> ResultFromJson(const json& doc, const std::string& 
                                             const std::optional<std::filesystem::path>& result_dir) {
   FieldReader r(source);
   ReconstructionResult out;
-  if (!doc.is_object()) {
-    r.Fail("", "expected a JSON object at the top level");
-    return r.error();
-  }
-  if (auto v = r.String(doc, "", "schema", true)) {
-    out.schema = *v;
-    if (*v != kResultSchema) {
-      r.Fail("schema", "\"" + *v + "\" is not \"" + std::string(kResultSchema) + "\"");
-    }
-  }
-  if (!r.ok()) return r.error();  // another schema: nothing else can be trusted
+  if (!r.CheckSchema(doc, kResultSchema, out.schema)) return r.error();
   out.engine_version = r.String(doc, "", "engine_version", false);
   if (const json* in = r.Object(doc, "", "inputs", false)) {
     ResultInputs inputs;

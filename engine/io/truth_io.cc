@@ -204,17 +204,7 @@ Result<CaseTruth> ReadTruth(const std::filesystem::path& path) {
   FRACRECON_ASSIGN_OR_RETURN(const json doc, json_fields::ReadJsonFile(path));
   FieldReader r(path.string());
   CaseTruth truth;
-  if (!doc.is_object()) {
-    r.Fail("", "expected a JSON object at the top level");
-    return r.error();
-  }
-  if (auto v = r.String(doc, "", "schema", true)) {
-    truth.schema = *v;
-    if (*v != kTruthSchema) {
-      r.Fail("schema", "\"" + *v + "\" is not \"" + std::string(kTruthSchema) + "\"");
-    }
-  }
-  if (!r.ok()) return r.error();  // a different schema: the other fields mean nothing
+  if (!r.CheckSchema(doc, kTruthSchema, truth.schema)) return r.error();
   if (auto v = r.String(doc, "", "generator", false)) truth.generator = *v;
   if (const json* seed = r.Member(doc, "", "seed", false)) {
     if (seed->is_number_unsigned()) {
