@@ -41,6 +41,7 @@ fracrecon_add_tests(unit/evaluate unit LIBS fracrecon_evaluate fracrecon_phantom
 fracrecon_add_tests(unit/segment unit LIBS fracrecon_segment)
 fracrecon_add_tests(unit/surface unit LIBS fracrecon_surface)
 fracrecon_add_tests(unit/solve unit LIBS fracrecon_solve fracrecon_io)
+fracrecon_add_tests(unit/analyze unit LIBS fracrecon_analyze)
 fracrecon_add_tests(integration integration LIBS fracrecon_engine EXCLUDE "/server_[^/]*$")
 if(FRACRECON_WITH_SERVER)
   fracrecon_add_tests(unit/server unit LIBS fracrecon_server_core)

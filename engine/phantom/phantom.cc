@@ -7,6 +7,7 @@
 #include <numeric>
 #include <sstream>
 
+#include "engine/core/fragment_motion.h"
 #include "engine/phantom/fragment_surface.h"
 #include "engine/phantom/mesh_anatomy.h"
 #include "engine/phantom/parametric_anatomy.h"
@@ -15,8 +16,6 @@
 
 namespace fracrecon::phantom {
 namespace {
-
-constexpr double kRad = 180.0 / std::numbers::pi;
 
 class StepTimer {
  public:
@@ -369,21 +368,21 @@ Result<PhantomCase> GeneratePhantom(const PhantomOptions& options, const Progres
     t.missing = missing[f];
     const RigidTransform displacement = missing[f] ? RigidTransform::Identity() : m.displacement;
     t.transform = displacement.Inverse();
-    t.centroid_mm = displacement.Apply(s.centroid_mm);
     t.volume_mm3 = s.volume_mm3;
     t.area = s.area;
-    t.displacement_vector_mm = t.centroid_mm - t.transform.Apply(t.centroid_mm);
-    t.displacement_mm = t.displacement_vector_mm.norm();
     TruthSurface surface;
     surface.id = t.id;
     surface.reduced = s.mesh;
     surface.fractured = Transformed(s.mesh, displacement);
     surface.face_class = s.face_class;
-    // Angle between the principal axis before and after (as lines).
-    const Eigen::Vector3d axis = SolidPrincipalAxes(surface.fractured).axes.col(0);
-    const double cosine = std::clamp(std::abs(axis.dot(t.transform.rotation * axis)), 0.0, 1.0);
-    t.angular_dislocation_deg = std::acos(cosine) * kRad;
-    t.rotation_angle_deg = t.transform.AngleRad() * kRad;
+    // Centroid, displacement and angles by the one definition the analysis
+    // reports with (engine/core/fragment_motion.h).
+    const FragmentMotionMeasures motion = MeasureFragmentMotion(surface.fractured, t.transform);
+    t.centroid_mm = motion.centroid_mm;
+    t.displacement_vector_mm = motion.displacement_vector_mm;
+    t.displacement_mm = motion.displacement_mm;
+    t.angular_dislocation_deg = motion.angular_dislocation_deg;
+    t.rotation_angle_deg = motion.rotation_angle_deg;
     t.surface = "truth/fragments/" + t.id + ".stl";
     t.classes = "truth/classes/" + t.id + ".ply";
     t.touching = t.label > 0 && touching[t.label];
