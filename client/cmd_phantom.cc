@@ -1,6 +1,6 @@
 // fracrecon phantom --out DIR --seed N [--fragments K] [--missing N]
 //   [--anatomy DIR] [--asymmetry MM] [--size clinical|small] [--roughness MM]
-//   [--max-translation MM] [--max-rotation DEG] [--noise HU] [--psf MM]
+//   [--max-translation MM] [--max-rotation DEG] [--noise HU] [--psf MM] [--hu-offset HU]
 // Generates a synthetic comminuted distal-tibia fracture case with known truth
 // (engine/phantom/README.md) and prints a per-fragment summary. Exit 0 when
 // written, 1 on a data error (message on stderr), 2 on a usage error.
@@ -30,6 +30,7 @@ struct PhantomArgs {
   double max_rotation_deg = 180.0;
   double noise_hu = 25.0;
   double psf_mm = 0.6;
+  double hu_offset = 0.0;
 };
 
 }  // namespace
@@ -68,6 +69,9 @@ void AddPhantomCommand(CLI::App& app, CommandContext& context) {
   cmd->add_option("--psf", args->psf_mm, "Gaussian point-spread sigma, mm")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 3.0));
+  cmd->add_option("--hu-offset", args->hu_offset, "scanner calibration offset added to every voxel, HU")
+      ->capture_default_str()
+      ->check(CLI::Range(-500.0, 500.0));
   cmd->callback([args, &context] {
     phantom::PhantomOptions options;
     options.seed = args->seed;
@@ -81,6 +85,7 @@ void AddPhantomCommand(CLI::App& app, CommandContext& context) {
     options.max_rotation_deg = args->max_rotation_deg;
     options.appearance.noise_sigma_hu = args->noise_hu;
     options.appearance.psf_sigma_mm = args->psf_mm;
+    options.appearance.hu_offset_hu = args->hu_offset;
     auto generated = phantom::GeneratePhantom(options);
     if (!generated.ok()) {
       std::cerr << "fracrecon phantom: " << generated.error().ToString() << "\n";

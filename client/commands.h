@@ -15,5 +15,6 @@ void AddInspectCommand(CLI::App& app, CommandContext& context);   // cmd_inspect
 void AddPhantomCommand(CLI::App& app, CommandContext& context);   // cmd_phantom.cc
 void AddEvaluateCommand(CLI::App& app, CommandContext& context);  // cmd_evaluate.cc
 void AddSegmentCommand(CLI::App& app, CommandContext& context);   // cmd_segment.cc
+void AddClassifyCommand(CLI::App& app, CommandContext& context);  // cmd_classify.cc
 
 }  // namespace fracrecon::cli

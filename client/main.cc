@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   fracrecon::cli::AddPhantomCommand(app, context);
   fracrecon::cli::AddEvaluateCommand(app, context);
   fracrecon::cli::AddSegmentCommand(app, context);
+  fracrecon::cli::AddClassifyCommand(app, context);
 
   try {
     app.parse(argc, argv);

@@ -13,10 +13,12 @@ add_subdirectory(phantom)
 add_subdirectory(evaluate)
 add_subdirectory(segment)
 add_subdirectory(surface)
+add_subdirectory(partition)
+add_subdirectory(classify)
 add_subdirectory(solve)
 add_subdirectory(analyze)
 add_subdirectory(pipeline)
 
 add_library(fracrecon_engine INTERFACE)
 target_link_libraries(fracrecon_engine INTERFACE
-  fracrecon_core fracrecon_io fracrecon_io_dicom fracrecon_segment fracrecon_surface fracrecon_solve fracrecon_analyze fracrecon_pipeline fracrecon_phantom fracrecon_evaluate)
+  fracrecon_core fracrecon_io fracrecon_io_dicom fracrecon_segment fracrecon_surface fracrecon_partition fracrecon_classify fracrecon_solve fracrecon_analyze fracrecon_pipeline fracrecon_phantom fracrecon_evaluate)

@@ -238,7 +238,7 @@ Result<RenderedCt> RenderCt(const CtScene& scene, const ImageGeometry& g, const 
   progress.Report(0.95, "render: point-spread function");
   out.ct = Volume(g, 0);
   for (size_t v = 0; v < hu.size(); ++v) {
-    out.ct.voxels[v] = static_cast<int16_t>(std::clamp(std::lround(hu[v]), -1024L, 3071L));
+    out.ct.voxels[v] = static_cast<int16_t>(std::clamp(std::lround(hu[v] + a.hu_offset_hu), -1024L, 3071L));
   }
   progress.Report(1.0, "render");
   return out;

@@ -45,6 +45,9 @@ struct CtAppearance {
   double marrow_hu = 0.0;               // fatty diaphyseal marrow
   double psf_sigma_mm = 0.6;            // Gaussian point-spread function
   double noise_sigma_hu = 25.0;         // after the blur
+  // Scanner calibration offset added to every voxel (HU), to test that
+  // downstream stages need no fixed HU constants. 0 = none.
+  double hu_offset_hu = 0.0;
   uint64_t noise_seed = 1;
 };
 

@@ -1,0 +1,252 @@
+// Surface classification benchmark (issue 4): phantom cases generated in
+// memory, their fragment surfaces partitioned and classified with a model
+// trained on the case's own CTs, scored against the phantom's per-face truth.
+//
+//   bench_classify [--seeds N] [--first-seed S] [--fragments K]
+//                  [--hu-offset HU] [--noise-scale X] [--segmented] [--features]
+//                  [--intact-from-segmentation]
+//
+// Per case: area-weighted confusion, accuracy, per-class recall, fracture
+// area error per fragment (>= 200 mm2) and per case, partition + classify
+// time. --segmented also classifies the segmented fragment surfaces (labels
+// from the nearest truth face). --features prints per-class feature means.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "engine/classify/class_confusion.h"
+#include "engine/classify/classify.h"
+#include "engine/classify/profile_features.h"
+#include "engine/phantom/isosurface.h"
+#include "engine/phantom/phantom.h"
+#include "engine/pipeline/segment_stage.h"
+#include "engine/solve/kd_tree.h"
+
+namespace {
+
+using namespace fracrecon;
+using Clock = std::chrono::steady_clock;
+
+void PrintConfusion(const char* title, const classify::ClassConfusion& c) {
+  std::printf("  %s (area mm2, rows truth, columns predicted)\n", title);
+  std::printf("    %-11s %10s %10s %10s  recall\n", "", "periosteal", "fracture", "articular");
+  for (int t = 0; t < kSurfaceClassCount; ++t) {
+    std::printf("    %-11s %10.0f %10.0f %10.0f  %6.3f\n",
+                std::string(SurfaceClassName(static_cast<SurfaceClass>(t))).c_str(), c.area_mm2[t][0],
+                c.area_mm2[t][1], c.area_mm2[t][2], c.Recall(static_cast<SurfaceClass>(t)));
+  }
+  std::printf("    accuracy %.4f\n", c.Accuracy());
+}
+
+const pipeline::RegionSurface* LargestTibia(const pipeline::SegmentStageResult& seg) {
+  const pipeline::RegionSurface* best = nullptr;
+  for (const auto& r : seg.regions) {
+    if (r.region.bone != segment::Bone::kTibia) continue;
+    if (best == nullptr || r.region.voxels > best->region.voxels) best = &r;
+  }
+  return best;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"bench_classify: periosteal / fracture / articular classification on phantom cases"};
+  int seeds = 10, first_seed = 1, fragments = 5;
+  double hu_offset = 0.0, noise_scale = 1.0;
+  bool segmented = false, features = false, intact_from_segmentation = false;
+  app.add_option("--seeds", seeds, "number of phantom cases")->check(CLI::Range(1, 100));
+  app.add_option("--first-seed", first_seed, "first seed");
+  app.add_option("--fragments", fragments, "tibial fragments per case")->check(CLI::Range(3, 12));
+  app.add_option("--hu-offset", hu_offset, "HU offset of both scans (scanner difference)");
+  app.add_option("--noise-scale", noise_scale, "noise sigma multiplier")->check(CLI::Range(0.0, 8.0));
+  app.add_flag("--segmented", segmented, "also classify segmented surfaces (nearest-truth-face labels)");
+  app.add_flag("--intact-from-segmentation", intact_from_segmentation,
+               "intact tibia surface from the segment stage instead of the phantom's truth");
+  app.add_flag("--features", features, "print per-class feature means on truth surfaces");
+  classify::ClassifyOptions copt;
+  app.add_option("--components", copt.model.components_per_class, "Gaussian components per class");
+  app.add_option("--prior-articular", copt.log_prior[2], "log prior of articular");
+  app.add_option("--prior-fracture", copt.log_prior[1], "log prior of fracture");
+  app.add_option("--purity", copt.vote.min_purity, "patch vote purity");
+  app.add_option("--smoothing", copt.smoothing_passes, "score smoothing passes");
+  app.add_option("--ridge", copt.partition.ridges.min_curvature_per_mm, "ridge curvature threshold");
+  app.add_option("--model-features", copt.model_features, "feature indices the model reads");
+  CLI11_PARSE(app, argc, argv);
+
+  classify::ClassConfusion all, all_seg;
+  int fragments_checked = 0, fragments_within = 0, cases_within = 0;
+  double worst_fragment_err = 0, worst_case_err = 0, total_time = 0, max_time = 0;
+  for (int s = first_seed; s < first_seed + seeds; ++s) {
+    phantom::PhantomOptions po;
+    po.seed = static_cast<uint64_t>(s);
+    po.size = phantom::PhantomSize::kSmall;
+    po.fragments = fragments;
+    po.appearance.hu_offset_hu = hu_offset;
+    po.appearance.noise_sigma_hu *= noise_scale;
+    auto pc = phantom::GeneratePhantom(po);
+    if (!pc.ok()) {
+      std::printf("seed %d: phantom failed: %s\n", s, pc.error().ToString().c_str());
+      continue;
+    }
+    // The intact tibia: by default the phantom's true surface in the intact
+    // scanner frame (the segment stage merges tibia, fibula and talus of the
+    // intact scan today); --intact-from-segmentation uses the segment stage.
+    Mesh intact_mesh;
+    classify::ClassifyInput in;
+    in.fractured_ct = &pc->fractured_ct;
+    if (intact_from_segmentation) {
+      auto intact_seg = pipeline::RunSegmentStage(pc->intact_ct);
+      const pipeline::RegionSurface* intact = intact_seg.ok() ? LargestTibia(*intact_seg) : nullptr;
+      if (intact != nullptr) intact_mesh = intact->surface.mesh;
+    } else {
+      auto iso = phantom::ExtractIsosurface(pc->anatomy->intact.tibia.sdf);
+      if (iso.ok()) intact_mesh = Transformed(*iso, pc->intact_pose);
+    }
+    if (intact_mesh.TriangleCount() > 0) {
+      in.intact_ct = &pc->intact_ct;
+      in.intact_surface = &intact_mesh;
+    } else {
+      std::printf("seed %d: no intact tibia surface; training from fragments only\n", s);
+    }
+    std::vector<size_t> used;
+    for (size_t f = 0; f < pc->fragments.size(); ++f) {
+      if (pc->truth.fragments[f].missing) continue;
+      in.fragments.push_back(&pc->fragments[f].fractured);
+      used.push_back(f);
+    }
+    const auto t0 = Clock::now();
+    auto res = classify::ClassifyFragments(in, copt);
+    const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (!res.ok()) {
+      std::printf("seed %d: classify failed: %s\n", s, res.error().ToString().c_str());
+      continue;
+    }
+    total_time += secs;
+    max_time = std::max(max_time, secs);
+    std::printf("seed %d: %zu fragments, partition+classify %.2f s (", s, used.size(), secs);
+    for (const auto& [name, t] : res->timings_s) std::printf(" %s %.2f", name.c_str(), t);
+    const auto& m = res->model;
+    std::printf(" ); training intact P/F/A %d/%d/%d, fragments P/F/A %d/%d/%d; levels soft %.0f dense %.0f\n",
+                m.training_intact[0], m.training_intact[1], m.training_intact[2], m.training_fragments[0],
+                m.training_fragments[1], m.training_fragments[2], m.fractured_reference.soft_hu,
+                m.fractured_reference.dense_hu);
+    classify::ClassConfusion case_conf;
+    double true_fracture = 0, predicted_fracture = 0;
+    std::array<std::array<double, classify::kProfileFeatureCount>, 3> fsum{};
+    std::array<double, 3> fcount{};
+    for (size_t i = 0; i < used.size(); ++i) {
+      const auto& truth = pc->fragments[used[i]];
+      const auto& fc = res->fragments[i];
+      const auto conf = classify::ScoreFaceClasses(truth.fractured, fc.face_class, truth.face_class);
+      case_conf.Add(conf);
+      const double tf = conf.TrueArea(SurfaceClass::kFracture), pf = fc.fracture_mm2;
+      true_fracture += tf;
+      predicted_fracture += pf;
+      const double err = tf > 0 ? (pf - tf) / tf : 0.0;
+      const bool checked = conf.Total() >= 200.0;
+      if (checked) {
+        ++fragments_checked;
+        fragments_within += std::abs(err) <= 0.10;
+        worst_fragment_err = std::max(worst_fragment_err, std::abs(err));
+      }
+      std::printf("  %-4s area %7.0f  patches %4d (voted %4d)  acc %.3f  recall P %.3f F %.3f A %.3f  "
+                  "fracture %6.0f / %6.0f mm2 (%+.1f%%)%s\n",
+                  truth.id.c_str(), conf.Total(), fc.patch_count, fc.patches_voted, conf.Accuracy(),
+                  conf.Recall(SurfaceClass::kPeriosteal), conf.Recall(SurfaceClass::kFracture),
+                  conf.Recall(SurfaceClass::kArticular), pf, tf, 100 * err, checked ? "" : "  (< 200 mm2)");
+      if (features) {
+        classify::ProfileOptions popt;
+        const auto prof = classify::SampleFaceProfiles(truth.fractured, pc->fractured_ct, popt);
+        const auto x = classify::ComputeProfileFeatures(prof.hu, popt);
+        const Eigen::VectorXd areas = FaceAreas(truth.fractured);
+        for (int f = 0; f < truth.fractured.TriangleCount(); ++f) {
+          const int c = truth.face_class[static_cast<size_t>(f)];
+          for (int d = 0; d < classify::kProfileFeatureCount; ++d) fsum[c][d] += areas(f) * x(f, d);
+          fcount[c] += areas(f);
+        }
+      }
+    }
+    if (features) {
+      for (int c = 0; c < 3; ++c) {
+        std::printf("  features %-10s", std::string(SurfaceClassName(static_cast<SurfaceClass>(c))).c_str());
+        for (int d = 0; d < classify::kProfileFeatureCount; ++d)
+          std::printf(" %8.1f", fcount[c] > 0 ? fsum[c][d] / fcount[c] : 0.0);
+        std::printf("\n");
+      }
+    }
+    const double case_err = true_fracture > 0 ? (predicted_fracture - true_fracture) / true_fracture : 0.0;
+    cases_within += std::abs(case_err) <= 0.05;
+    worst_case_err = std::max(worst_case_err, std::abs(case_err));
+    std::printf("  case: accuracy %.4f  recall P %.3f F %.3f A %.3f  fracture %.0f / %.0f mm2 (%+.1f%%)\n",
+                case_conf.Accuracy(), case_conf.Recall(SurfaceClass::kPeriosteal),
+                case_conf.Recall(SurfaceClass::kFracture), case_conf.Recall(SurfaceClass::kArticular),
+                predicted_fracture, true_fracture, 100 * case_err);
+    all.Add(case_conf);
+
+    if (segmented) {
+      auto seg = pipeline::RunSegmentStage(pc->fractured_ct);
+      if (!seg.ok()) {
+        std::printf("  segmented: failed: %s\n", seg.error().ToString().c_str());
+        continue;
+      }
+      // Nearest-truth-face labels for segmented faces.
+      Eigen::Index rows = 0;
+      for (size_t f : used) rows += pc->fragments[f].fractured.TriangleCount();
+      Vertices centres(rows, 3);
+      std::vector<int> labels;
+      for (size_t f : used) {
+        const Mesh& m = pc->fragments[f].fractured;
+        for (int t = 0; t < m.TriangleCount(); ++t) {
+          centres.row(static_cast<Eigen::Index>(labels.size())) =
+              (m.vertices.row(m.triangles(t, 0)) + m.vertices.row(m.triangles(t, 1)) +
+               m.vertices.row(m.triangles(t, 2))) / 3.0;
+          labels.push_back(pc->fragments[f].face_class[static_cast<size_t>(t)]);
+        }
+      }
+      const solve::KdTree tree(centres);
+      classify::ClassifyInput sin = in;
+      sin.fragments.clear();
+      std::vector<const Mesh*> meshes;
+      for (const auto& r : seg->regions) {
+        if (r.region.bone == segment::Bone::kTibia) sin.fragments.push_back(&r.surface.mesh);
+      }
+      const auto ts = Clock::now();
+      auto sres = classify::ClassifyFragments(sin, copt);
+      const double ssecs = std::chrono::duration<double>(Clock::now() - ts).count();
+      if (!sres.ok()) {
+        std::printf("  segmented: classify failed: %s\n", sres.error().ToString().c_str());
+        continue;
+      }
+      classify::ClassConfusion sc;
+      for (size_t i = 0; i < sin.fragments.size(); ++i) {
+        const Mesh& m = *sin.fragments[i];
+        std::vector<int> truth(static_cast<size_t>(m.TriangleCount()), -1);
+        for (int t = 0; t < m.TriangleCount(); ++t) {
+          const Eigen::Vector3d c = ((m.vertices.row(m.triangles(t, 0)) + m.vertices.row(m.triangles(t, 1)) +
+                                      m.vertices.row(m.triangles(t, 2))) / 3.0).transpose();
+          const auto [idx, d2] = tree.Nearest(c);
+          if (idx >= 0 && d2 < 4.0) truth[static_cast<size_t>(t)] = labels[static_cast<size_t>(idx)];
+        }
+        sc.Add(classify::ScoreFaceClasses(m, sres->fragments[i].face_class, truth));
+      }
+      std::printf("  segmented (%zu tibial surfaces, %.2f s): accuracy %.4f  recall P %.3f F %.3f A %.3f\n",
+                  sin.fragments.size(), ssecs, sc.Accuracy(), sc.Recall(SurfaceClass::kPeriosteal),
+                  sc.Recall(SurfaceClass::kFracture), sc.Recall(SurfaceClass::kArticular));
+      all_seg.Add(sc);
+    }
+  }
+  std::printf("\nall cases (hu offset %+.0f, noise x%.1f):\n", hu_offset, noise_scale);
+  PrintConfusion("truth surfaces", all);
+  std::printf("  fragments >= 200 mm2 with fracture area within 10%%: %d / %d (worst %.1f%%)\n", fragments_within,
+              fragments_checked, 100 * worst_fragment_err);
+  std::printf("  cases with total fracture area within 5%%: %d / %d (worst %.1f%%)\n", cases_within, seeds,
+              100 * worst_case_err);
+  std::printf("  partition + classify per case: mean %.2f s, max %.2f s\n", total_time / seeds, max_time);
+  if (segmented) PrintConfusion("segmented surfaces (nearest truth face)", all_seg);
+  return 0;
+}

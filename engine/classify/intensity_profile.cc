@@ -1,0 +1,85 @@
+#include "engine/classify/intensity_profile.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace fracrecon::classify {
+
+int ProfileOptions::SampleCount() const {
+  return static_cast<int>(std::floor((end_mm - begin_mm) / step_mm + 1e-6)) + 1;
+}
+
+int ProfileOptions::ZeroIndex() const { return static_cast<int>(std::lround(-begin_mm / step_mm)); }
+
+double SampleTrilinear(const Volume& ct, const Eigen::Vector3d& world_mm) {
+  const ImageGeometry& g = ct.geometry;
+  const Eigen::Vector3d idx = g.WorldToIndex(world_mm);
+  int i0[3];
+  double w[3];
+  for (int a = 0; a < 3; ++a) {
+    const double x = std::clamp(idx(a), 0.0, static_cast<double>(g.size(a) - 1));
+    i0[a] = std::min(static_cast<int>(std::floor(x)), std::max(g.size(a) - 2, 0));
+    w[a] = std::clamp(x - i0[a], 0.0, 1.0);
+  }
+  auto at = [&](int di, int dj, int dk) {
+    const int i = std::min(i0[0] + di, g.size(0) - 1), j = std::min(i0[1] + dj, g.size(1) - 1),
+              k = std::min(i0[2] + dk, g.size(2) - 1);
+    return static_cast<double>(ct.at(i, j, k));
+  };
+  const double c00 = at(0, 0, 0) * (1 - w[0]) + at(1, 0, 0) * w[0];
+  const double c10 = at(0, 1, 0) * (1 - w[0]) + at(1, 1, 0) * w[0];
+  const double c01 = at(0, 0, 1) * (1 - w[0]) + at(1, 0, 1) * w[0];
+  const double c11 = at(0, 1, 1) * (1 - w[0]) + at(1, 1, 1) * w[0];
+  const double c0 = c00 * (1 - w[1]) + c10 * w[1];
+  const double c1 = c01 * (1 - w[1]) + c11 * w[1];
+  return c0 * (1 - w[2]) + c1 * w[2];
+}
+
+FaceProfiles SampleFaceProfiles(const Mesh& mesh, const Volume& ct, const ProfileOptions& options) {
+  const int nv = mesh.VertexCount(), nf = mesh.TriangleCount();
+  FaceProfiles out;
+  Vertices vn = mesh.normals.rows() == nv ? mesh.normals : VertexNormals(mesh);
+  // One-ring smoothing of vertex normals (Jacobi passes over the face list).
+  for (int pass = 0; pass < options.normal_smoothing_passes; ++pass) {
+    Vertices sum = vn;
+    for (int f = 0; f < nf; ++f) {
+      for (int c = 0; c < 3; ++c) {
+        const int v = mesh.triangles(f, c);
+        sum.row(v) += vn.row(mesh.triangles(f, (c + 1) % 3)) + vn.row(mesh.triangles(f, (c + 2) % 3));
+      }
+    }
+    for (int v = 0; v < nv; ++v) {
+      const double n = sum.row(v).norm();
+      if (n > 1e-12) vn.row(v) = sum.row(v) / n;
+    }
+  }
+  const Vertices fn = FaceNormals(mesh);
+  out.centroids.resize(nf, 3);
+  out.normals.resize(nf, 3);
+  const int samples = options.SampleCount();
+  out.hu.resize(nf, samples);
+  tbb::parallel_for(tbb::blocked_range<int>(0, nf, 1024), [&](const tbb::blocked_range<int>& r) {
+    for (int f = r.begin(); f != r.end(); ++f) {
+      const Eigen::Vector3d c = (mesh.vertices.row(mesh.triangles(f, 0)) + mesh.vertices.row(mesh.triangles(f, 1)) +
+                                 mesh.vertices.row(mesh.triangles(f, 2)))
+                                    .transpose() /
+                                3.0;
+      Eigen::Vector3d n = (vn.row(mesh.triangles(f, 0)) + vn.row(mesh.triangles(f, 1)) +
+                           vn.row(mesh.triangles(f, 2)))
+                              .transpose();
+      if (n.norm() < 1e-9) n = fn.row(f).transpose();
+      if (n.norm() > 1e-12) n.normalize();
+      out.centroids.row(f) = c.transpose();
+      out.normals.row(f) = n.transpose();
+      for (int s = 0; s < samples; ++s) {
+        out.hu(f, s) = static_cast<float>(SampleTrilinear(ct, c - options.DepthAt(s) * n));
+      }
+    }
+  });
+  return out;
+}
+
+}  // namespace fracrecon::classify

@@ -1,0 +1,53 @@
+#include "engine/classify/label_regularization.h"
+
+#include <array>
+
+namespace fracrecon::classify {
+
+void SmoothFaceScores(const partition::FaceNeighbours& nb, int passes, Eigen::MatrixXd& scores) {
+  const Eigen::Index nf = scores.rows();
+  Eigen::MatrixXd next(nf, scores.cols());
+  for (int pass = 0; pass < passes; ++pass) {
+    for (Eigen::Index f = 0; f < nf; ++f) {
+      Eigen::RowVectorXd sum = scores.row(f);
+      int n = 1;
+      for (int e = 0; e < 3; ++e) {
+        const int g = nb(f, e);
+        if (g < 0) continue;
+        sum += scores.row(g);
+        ++n;
+      }
+      next.row(f) = sum / n;
+    }
+    scores.swap(next);
+  }
+}
+
+int VotePatches(const std::vector<int>& face_patch, int patch_count, const Eigen::VectorXd& areas,
+                std::vector<SurfaceClass>& face_class, const PatchVoteOptions& options) {
+  std::vector<std::array<double, kSurfaceClassCount>> per(static_cast<size_t>(patch_count), {0.0, 0.0, 0.0});
+  for (size_t f = 0; f < face_patch.size(); ++f) {
+    per[static_cast<size_t>(face_patch[f])][static_cast<size_t>(face_class[f])] += areas(static_cast<Eigen::Index>(f));
+  }
+  std::vector<int> winner(static_cast<size_t>(patch_count), -1);
+  int voted = 0;
+  for (int p = 0; p < patch_count; ++p) {
+    const auto& a = per[static_cast<size_t>(p)];
+    const double total = a[0] + a[1] + a[2];
+    int best = 0;
+    for (int c = 1; c < kSurfaceClassCount; ++c) {
+      if (a[static_cast<size_t>(c)] > a[static_cast<size_t>(best)]) best = c;
+    }
+    if (total > 0 && a[static_cast<size_t>(best)] >= options.min_purity * total) {
+      winner[static_cast<size_t>(p)] = best;
+      ++voted;
+    }
+  }
+  for (size_t f = 0; f < face_patch.size(); ++f) {
+    const int w = winner[static_cast<size_t>(face_patch[f])];
+    if (w >= 0) face_class[f] = static_cast<SurfaceClass>(w);
+  }
+  return voted;
+}
+
+}  // namespace fracrecon::classify

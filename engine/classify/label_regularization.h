@@ -1,0 +1,34 @@
+// From per-face class scores to per-face classes that respect the surface's
+// structure: a few passes of neighbour averaging of the log-posteriors (a
+// cheap stand-in for an MRF: single faces' noisy profiles borrow evidence
+// from their neighbours), then a vote per patch. A patch dominated by one
+// class (the paper's assumption: a patch bounded by ridges is one tissue)
+// takes that class whole; a mixed patch (its ridges leaked) keeps its
+// per-face classes, so a leak costs accuracy locally instead of everywhere.
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "engine/core/surface_class.h"
+#include "engine/partition/mesh_adjacency.h"
+
+namespace fracrecon::classify {
+
+// scores: #F by 3 (in/out). Each pass replaces a face's row by the mean of
+// itself and its edge neighbours.
+void SmoothFaceScores(const partition::FaceNeighbours& neighbours, int passes, Eigen::MatrixXd& scores);
+
+struct PatchVoteOptions {
+  // A patch takes its majority class when that class covers at least this
+  // share of its area. Valid range (0.5, 1]; 1 disables whole-patch votes.
+  double min_purity = 0.7;
+};
+
+// face_class (#F, in/out), face_patch #F, face_areas #F. Returns how many
+// patches were voted whole.
+int VotePatches(const std::vector<int>& face_patch, int patch_count, const Eigen::VectorXd& face_areas,
+                std::vector<SurfaceClass>& face_class, const PatchVoteOptions& options = {});
+
+}  // namespace fracrecon::classify

@@ -1,0 +1,86 @@
+// Training labels drawn from the scan itself, so that no user input and no
+// HU constant is needed (issue 4):
+//   - the intact (contralateral) tibia: it has no fracture surface; faces
+//     near its distal end that face down onto a partner bone (the talus) are
+//     articular, faces with nothing dense outside are periosteal, the rest
+//     (the scan's cut cap, the fibular notch) are left out;
+//   - every fragment's obviously cortical faces (periosteal) and obviously
+//     exposed cancellous faces (fracture), split by Otsu's threshold on the
+//     dense-layer peak with a safety margin;
+//   - user training boxes (the paper's diaphysis / metaphysis / epiphysis
+//     regions), which add faces of a given class.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "engine/classify/intensity_profile.h"
+#include "engine/classify/profile_features.h"
+#include "engine/core/mesh.h"
+#include "engine/core/surface_class.h"
+#include "engine/core/volume.h"
+
+namespace fracrecon::classify {
+
+inline constexpr int kNoLabel = -1;
+
+struct IntactLabelOptions {
+  double cap_exclusion_mm = 6.0;    // faces this close to the mesh's superior end (the scan cut) are skipped
+  double border_exclusion_mm = 2.0; // faces this close to the CT grid's border are skipped
+  double distal_zone_mm = 30.0;     // articular candidates lie this close to the distal end
+  double articular_max_normal_z = -0.4;  // ... and face down (LPS z is superior): n_z below this
+  // Something dense outside: kOutsideMax above soft + this fraction of the
+  // scan's contrast (dense - soft). Valid range (0, 1).
+  double partner_fraction = 0.5;
+};
+
+// #F labels for the intact surface (SurfaceClass values or kNoLabel).
+std::vector<int> IntactTrainingLabels(const Mesh& intact, const Volume& intact_ct, const FaceProfiles& profiles,
+                                      const FeatureMatrix& features, const ScanReference& reference,
+                                      const IntactLabelOptions& options = {});
+
+struct SelfTrainingOptions {
+  // Split between cortical and cancellous peaks at this fraction of the way
+  // from the interior level to the cortical level; faces within
+  // margin_fraction of that span around the split are ambiguous and left
+  // out. Valid ranges (0, 1) and [0, 0.5).
+  double split_fraction = 0.5;
+  double margin_fraction = 0.15;
+  double partner_fraction = 0.5;  // as IntactLabelOptions: cortical faces with bone outside are left out
+};
+
+// The two levels the split is drawn between, both measured on the scan:
+// interior = median kDeepMean of the fragments' faces (the bone 3-6 mm
+// beneath any surface: cancellous or marrow); cortical = median kPeakIn of
+// the intact tibia's periosteal training faces, or without an intact scan
+// the 75th percentile of the fragments' kPeakIn. (Otsu's threshold on the
+// pooled peaks was tried first: with a thick-cortex shaft fragment it split
+// thick from thin cortex instead of cortex from cancellous bone.)
+struct SelfTrainingThresholds {
+  double interior_hu = 0.0;
+  double cortical_hu = 0.0;
+  double split_hu = 0.0;
+  double cortical_above_hu = 0.0;
+  double cancellous_below_hu = 0.0;
+};
+SelfTrainingThresholds SelfTrainingSplit(double interior_hu, double cortical_hu, const SelfTrainingOptions& options);
+
+// Labels for pooled fragment faces (features of all fragments stacked):
+// kPeriosteal for obviously cortical, kFracture for obviously cancellous,
+// kNoLabel otherwise.
+std::vector<int> SelfTrainingLabels(const FeatureMatrix& features, const ScanReference& reference,
+                                    const SelfTrainingThresholds& thresholds,
+                                    const SelfTrainingOptions& options = {});
+
+// A user-marked training region: faces whose centroid lies in `box_mm` get
+// `label`. on_intact: the box is in the intact CT's frame and marks intact
+// faces; otherwise it is in the fractured frame and marks fragment faces.
+struct TrainingBox {
+  Eigen::AlignedBox3d box_mm;
+  SurfaceClass label = SurfaceClass::kPeriosteal;
+  bool on_intact = true;
+};
+
+}  // namespace fracrecon::classify
