@@ -2,6 +2,7 @@
 #   fracrecon_proto       generated Protobuf + gRPC code of proto/fracrecon/v1 (one library)
 #   fracrecon_server_core the protocol-free service core: job manager, stores, uploads
 #   fracrecon_server_api  the gRPC and REST adapters over the core
+#   fracrecon_server_dicom the DICOM C-STORE receiver (DCMTK) feeding the core
 #   fracrecond            the composition root (main.cc)
 find_package(Protobuf REQUIRED)
 find_package(PkgConfig REQUIRED)
@@ -45,12 +46,19 @@ file(GLOB SERVER_API_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/api/*
 add_library(fracrecon_server_api STATIC ${SERVER_API_SOURCES})
 target_link_libraries(fracrecon_server_api
   PUBLIC fracrecon_server_core fracrecon_proto
-  PRIVATE fracrecon_warnings Boost::headers nlohmann_json::nlohmann_json)
+  PRIVATE fracrecon_warnings Boost::headers nlohmann_json::nlohmann_json OpenSSL::SSL)
 if(FRACRECON_GRPCPP_REFLECTION)
   target_link_libraries(fracrecon_server_api PRIVATE ${FRACRECON_GRPCPP_REFLECTION})
   target_compile_definitions(fracrecon_server_api PRIVATE FRACRECON_HAVE_GRPC_REFLECTION=1)
 endif()
 
+# The DICOM C-STORE receiver: DCMTK stays in this adapter library.
+file(GLOB SERVER_DICOM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dicom/*.cc)
+add_library(fracrecon_server_dicom STATIC ${SERVER_DICOM_SOURCES})
+target_link_libraries(fracrecon_server_dicom
+  PUBLIC fracrecon_server_core
+  PRIVATE fracrecon_warnings DCMTK::dcmnet DCMTK::dcmdata spdlog::spdlog)
+
 add_executable(fracrecond main.cc)
 target_compile_definitions(fracrecond PRIVATE FRACRECON_VERSION="${PROJECT_VERSION}")
-target_link_libraries(fracrecond PRIVATE fracrecon_server_api fracrecon_warnings CLI11::CLI11)
+target_link_libraries(fracrecond PRIVATE fracrecon_server_api fracrecon_server_dicom fracrecon_warnings CLI11::CLI11)

@@ -47,6 +47,10 @@ fracrecon_add_tests(unit/analyze unit LIBS fracrecon_analyze)
 fracrecon_add_tests(integration integration LIBS fracrecon_engine EXCLUDE "/server_[^/]*$")
 if(FRACRECON_WITH_SERVER)
   fracrecon_add_tests(unit/server unit LIBS fracrecon_server_core)
+  # The REST and TLS tests speak HTTP with Beast and make certificates with OpenSSL.
+  find_package(OpenSSL REQUIRED)
+  find_package(Boost 1.74 REQUIRED)
   fracrecon_add_tests(integration integration PATTERN "server_*_test.cc"
-    LIBS fracrecon_server_api fracrecon_io_dicom)
+    LIBS fracrecon_server_api fracrecon_server_dicom fracrecon_io_dicom
+         Boost::headers OpenSSL::SSL OpenSSL::Crypto nlohmann_json::nlohmann_json)
 endif()

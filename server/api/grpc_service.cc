@@ -1,6 +1,8 @@
 #include "server/api/grpc_service.h"
 
 #include <chrono>
+#include <fstream>
+#include <sstream>
 
 #include <grpcpp/health_check_service_interface.h>
 #ifdef FRACRECON_HAVE_GRPC_REFLECTION
@@ -21,6 +23,14 @@ bool Gone(grpc::ServerContext* context) {
   return context->IsCancelled() || context->deadline() < std::chrono::system_clock::now();
 }
 
+ApiResult<std::string> ReadPem(const std::string& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) return MakeApiError(ApiCode::kFailedPrecondition, "TLS: cannot read " + file);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
 }  // namespace
 
 grpc::Status ToGrpcStatus(const ApiError& error) {
@@ -32,11 +42,28 @@ grpc::Status GrpcReconstructionService::Fail(const ApiError& error, const char* 
   return ToGrpcStatus(error);
 }
 
-grpc::Status GrpcReconstructionService::CreateJob(grpc::ServerContext*, const v1::CreateJobRequest* request,
-                                                  v1::Job* response) {
-  auto outcome = core_.CreateJob(
-      {.request_id = request->request_id(), .display_name = request->display_name(),
-       .parameters = FromProto(request->parameters())});
+ApiResult<Caller> GrpcReconstructionService::Authenticate(grpc::ServerContext* context, const char* api) {
+  Caller anonymous;
+  anonymous.peer = context->peer();
+  if (tokens_ == nullptr) return anonymous;
+  const auto& metadata = context->client_metadata();
+  const auto it = metadata.find("authorization");
+  const std::string_view header =
+      it == metadata.end() ? std::string_view() : std::string_view(it->second.data(), it->second.size());
+  auto caller = tokens_->Authenticate(header);
+  if (!caller.ok()) {
+    core_.AuditRefused(anonymous, api);
+    return caller.error();
+  }
+  caller->peer = anonymous.peer;
+  return caller;
+}
+
+grpc::Status GrpcReconstructionService::CreateJob(grpc::ServerContext* context,
+                                                  const v1::CreateJobRequest* request, v1::Job* response) {
+  auto caller = Authenticate(context, "CreateJob");
+  if (!caller.ok()) return Fail(caller.error(), "CreateJob");
+  auto outcome = core_.CreateJob(*caller, FromProto(*request));
   if (!outcome.ok()) return Fail(outcome.error(), "CreateJob");
   *response = ToProto(outcome->job);
   return grpc::Status::OK;
@@ -45,7 +72,9 @@ grpc::Status GrpcReconstructionService::CreateJob(grpc::ServerContext*, const v1
 grpc::Status GrpcReconstructionService::UploadSeries(grpc::ServerContext* context,
                                                      grpc::ServerReader<v1::UploadSeriesRequest>* reader,
                                                      v1::UploadSeriesResponse* response) {
-  auto session = core_.BeginUpload();
+  auto caller = Authenticate(context, "UploadSeries");
+  if (!caller.ok()) return Fail(caller.error(), "UploadSeries");
+  auto session = core_.BeginUpload(*caller);
   v1::UploadSeriesRequest request;
   while (reader->Read(&request)) {
     if (Gone(context)) return Fail({ApiCode::kCancelled, "upload cancelled by the client"}, "UploadSeries");
@@ -71,11 +100,14 @@ grpc::Status GrpcReconstructionService::UploadSeries(grpc::ServerContext* contex
   return grpc::Status::OK;
 }
 
-grpc::Status GrpcReconstructionService::QueryUpload(grpc::ServerContext*, const v1::QueryUploadRequest* request,
+grpc::Status GrpcReconstructionService::QueryUpload(grpc::ServerContext* context,
+                                                    const v1::QueryUploadRequest* request,
                                                     v1::QueryUploadResponse* response) {
+  auto caller = Authenticate(context, "QueryUpload");
+  if (!caller.ok()) return Fail(caller.error(), "QueryUpload");
   auto role = FromProto(request->role());
   if (!role.ok()) return Fail(role.error(), "QueryUpload");
-  auto state = core_.QueryUpload(request->job_id(), role.value(), request->file_name());
+  auto state = core_.QueryUpload(*caller, request->job_id(), role.value(), request->file_name());
   if (!state.ok()) return Fail(state.error(), "QueryUpload");
   response->set_committed_size(state->size);
   response->set_complete(state->complete);
@@ -83,27 +115,34 @@ grpc::Status GrpcReconstructionService::QueryUpload(grpc::ServerContext*, const 
   return grpc::Status::OK;
 }
 
-grpc::Status GrpcReconstructionService::CommitSeries(grpc::ServerContext*, const v1::CommitSeriesRequest* request,
+grpc::Status GrpcReconstructionService::CommitSeries(grpc::ServerContext* context,
+                                                     const v1::CommitSeriesRequest* request,
                                                      v1::Series* response) {
+  auto caller = Authenticate(context, "CommitSeries");
+  if (!caller.ok()) return Fail(caller.error(), "CommitSeries");
   auto role = FromProto(request->role());
   if (!role.ok()) return Fail(role.error(), "CommitSeries");
-  auto series = core_.CommitSeries(request->job_id(), role.value());
+  auto series = core_.CommitSeries(*caller, request->job_id(), role.value());
   if (!series.ok()) return Fail(series.error(), "CommitSeries");
   *response = ToProto(series.value());
   return grpc::Status::OK;
 }
 
-grpc::Status GrpcReconstructionService::StartJob(grpc::ServerContext*, const v1::StartJobRequest* request,
-                                                 v1::Job* response) {
-  auto job = core_.StartJob(request->job_id());
+grpc::Status GrpcReconstructionService::StartJob(grpc::ServerContext* context,
+                                                 const v1::StartJobRequest* request, v1::Job* response) {
+  auto caller = Authenticate(context, "StartJob");
+  if (!caller.ok()) return Fail(caller.error(), "StartJob");
+  auto job = core_.StartJob(*caller, request->job_id());
   if (!job.ok()) return Fail(job.error(), "StartJob");
   *response = ToProto(job.value());
   return grpc::Status::OK;
 }
 
-grpc::Status GrpcReconstructionService::GetJob(grpc::ServerContext*, const v1::GetJobRequest* request,
+grpc::Status GrpcReconstructionService::GetJob(grpc::ServerContext* context, const v1::GetJobRequest* request,
                                                v1::Job* response) {
-  auto job = core_.GetJob(request->job_id());
+  auto caller = Authenticate(context, "GetJob");
+  if (!caller.ok()) return Fail(caller.error(), "GetJob");
+  auto job = core_.GetJob(*caller, request->job_id());
   if (!job.ok()) return Fail(job.error(), "GetJob");
   *response = ToProto(job.value());
   return grpc::Status::OK;
@@ -111,7 +150,9 @@ grpc::Status GrpcReconstructionService::GetJob(grpc::ServerContext*, const v1::G
 
 grpc::Status GrpcReconstructionService::WatchJob(grpc::ServerContext* context, const v1::WatchJobRequest* request,
                                                  grpc::ServerWriter<v1::JobEvent>* writer) {
-  auto snapshot = core_.WatchSnapshot(request->job_id());
+  auto caller = Authenticate(context, "WatchJob");
+  if (!caller.ok()) return Fail(caller.error(), "WatchJob");
+  auto snapshot = core_.WatchSnapshot(*caller, request->job_id());
   if (!snapshot.ok()) return Fail(snapshot.error(), "WatchJob");
   if (!writer->Write(ToProto(snapshot.value()))) return grpc::Status::OK;
   if (IsTerminal(snapshot->state)) return grpc::Status::OK;
@@ -128,8 +169,11 @@ grpc::Status GrpcReconstructionService::WatchJob(grpc::ServerContext* context, c
                                 : grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, "watch deadline reached");
 }
 
-grpc::Status GrpcReconstructionService::ListJobs(grpc::ServerContext*, const v1::ListJobsRequest* request,
+grpc::Status GrpcReconstructionService::ListJobs(grpc::ServerContext* context,
+                                                 const v1::ListJobsRequest* request,
                                                  v1::ListJobsResponse* response) {
+  auto caller = Authenticate(context, "ListJobs");
+  if (!caller.ok()) return Fail(caller.error(), "ListJobs");
   ListQuery query{.states = {}, .page_size = request->page_size() == 0 ? 50 : request->page_size(),
                   .page_token = request->page_token()};
   for (int s : request->states()) {
@@ -137,24 +181,29 @@ grpc::Status GrpcReconstructionService::ListJobs(grpc::ServerContext*, const v1:
     if (!state.ok()) return Fail(state.error(), "ListJobs");
     query.states.push_back(state.value());
   }
-  auto page = core_.ListJobs(query);
+  auto page = core_.ListJobs(*caller, query);
   if (!page.ok()) return Fail(page.error(), "ListJobs");
   for (const JobRecord& job : page->jobs) *response->add_jobs() = ToProto(job);
   response->set_next_page_token(page->next_page_token);
   return grpc::Status::OK;
 }
 
-grpc::Status GrpcReconstructionService::CancelJob(grpc::ServerContext*, const v1::CancelJobRequest* request,
-                                                  v1::Job* response) {
-  auto job = core_.CancelJob(request->job_id());
+grpc::Status GrpcReconstructionService::CancelJob(grpc::ServerContext* context,
+                                                  const v1::CancelJobRequest* request, v1::Job* response) {
+  auto caller = Authenticate(context, "CancelJob");
+  if (!caller.ok()) return Fail(caller.error(), "CancelJob");
+  auto job = core_.CancelJob(*caller, request->job_id());
   if (!job.ok()) return Fail(job.error(), "CancelJob");
   *response = ToProto(job.value());
   return grpc::Status::OK;
 }
 
-grpc::Status GrpcReconstructionService::GetResult(grpc::ServerContext*, const v1::GetResultRequest* request,
+grpc::Status GrpcReconstructionService::GetResult(grpc::ServerContext* context,
+                                                  const v1::GetResultRequest* request,
                                                   v1::JobResult* response) {
-  auto result = core_.GetResult(request->job_id());
+  auto caller = Authenticate(context, "GetResult");
+  if (!caller.ok()) return Fail(caller.error(), "GetResult");
+  auto result = core_.GetResult(*caller, request->job_id());
   if (!result.ok()) return Fail(result.error(), "GetResult");
   *response = ToProto(result.value());
   return grpc::Status::OK;
@@ -163,7 +212,9 @@ grpc::Status GrpcReconstructionService::GetResult(grpc::ServerContext*, const v1
 grpc::Status GrpcReconstructionService::DownloadArtifact(grpc::ServerContext* context,
                                                          const v1::DownloadArtifactRequest* request,
                                                          grpc::ServerWriter<v1::ArtifactChunk>* writer) {
-  auto reader = core_.OpenArtifact(request->job_id(), request->path());
+  auto caller = Authenticate(context, "DownloadArtifact");
+  if (!caller.ok()) return Fail(caller.error(), "DownloadArtifact");
+  auto reader = core_.OpenArtifact(*caller, request->job_id(), request->path());
   if (!reader.ok()) return Fail(reader.error(), "DownloadArtifact");
   ArtifactReader& artifact = *reader.value();
   if (request->offset() < 0 || request->offset() > artifact.size()) {
@@ -197,32 +248,61 @@ grpc::Status GrpcReconstructionService::DownloadArtifact(grpc::ServerContext* co
   return grpc::Status::OK;
 }
 
-grpc::Status GrpcReconstructionService::AdjustFragment(grpc::ServerContext*, const v1::AdjustFragmentRequest* request,
+grpc::Status GrpcReconstructionService::AdjustFragment(grpc::ServerContext* context,
+                                                       const v1::AdjustFragmentRequest* request,
                                                        v1::JobResult*) {
-  const ApiStatus status = core_.AdjustFragment(request->job_id(), request->fragment_id());
+  auto caller = Authenticate(context, "AdjustFragment");
+  if (!caller.ok()) return Fail(caller.error(), "AdjustFragment");
+  const ApiStatus status = core_.AdjustFragment(*caller, request->job_id(), request->fragment_id());
   return Fail(status.ok() ? ApiError{ApiCode::kInternal, "AdjustFragment answered without a result"} : status.error(),
               "AdjustFragment");
 }
 
-grpc::Status GrpcReconstructionService::DeleteJob(grpc::ServerContext*, const v1::DeleteJobRequest* request,
+grpc::Status GrpcReconstructionService::DeleteJob(grpc::ServerContext* context,
+                                                  const v1::DeleteJobRequest* request,
                                                   v1::DeleteJobResponse*) {
-  const ApiStatus status = core_.DeleteJob(request->job_id());
+  auto caller = Authenticate(context, "DeleteJob");
+  if (!caller.ok()) return Fail(caller.error(), "DeleteJob");
+  const ApiStatus status = core_.DeleteJob(*caller, request->job_id());
   if (!status.ok()) return Fail(status.error(), "DeleteJob");
+  return grpc::Status::OK;
+}
+
+grpc::Status GrpcReconstructionService::ListReceivedSeries(grpc::ServerContext* context,
+                                                           const v1::ListReceivedSeriesRequest* request,
+                                                           v1::ListReceivedSeriesResponse* response) {
+  auto caller = Authenticate(context, "ListReceivedSeries");
+  if (!caller.ok()) return Fail(caller.error(), "ListReceivedSeries");
+  auto series = core_.ListReceivedSeries(*caller, request->complete_only());
+  if (!series.ok()) return Fail(series.error(), "ListReceivedSeries");
+  *response = ToProto(series.value());
   return grpc::Status::OK;
 }
 
 ApiResult<std::unique_ptr<GrpcServer>> GrpcServer::Start(ReconstructionService& core,
                                                          const GrpcServerOptions& options) {
   std::unique_ptr<GrpcServer> server(new GrpcServer());
-  server->service_ = std::make_unique<GrpcReconstructionService>(core);
+  server->service_ = std::make_unique<GrpcReconstructionService>(core, options.tokens);
+  std::shared_ptr<grpc::ServerCredentials> credentials;
+  if (options.tls_cert_file.empty() != options.tls_key_file.empty()) {
+    return MakeApiError(ApiCode::kInvalidArgument, "gRPC TLS: give both a certificate and a key file");
+  }
+  if (!options.tls_cert_file.empty()) {
+    FRACRECON_API_ASSIGN_OR_RETURN(std::string cert, ReadPem(options.tls_cert_file));
+    FRACRECON_API_ASSIGN_OR_RETURN(std::string key, ReadPem(options.tls_key_file));
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({std::move(key), std::move(cert)});
+    credentials = grpc::SslServerCredentials(ssl);
+  } else {
+    // Plaintext: main allows it only on loopback unless told otherwise.
+    credentials = grpc::InsecureServerCredentials();
+  }
   grpc::EnableDefaultHealthCheckService(true);
 #ifdef FRACRECON_HAVE_GRPC_REFLECTION
   if (options.enable_reflection) grpc::reflection::InitProtoReflectionServerBuilderPlugin();
 #endif
   grpc::ServerBuilder builder;
-  // Plaintext: TLS is not implemented yet (server/README.md); main refuses a
-  // non-loopback address unless told otherwise.
-  builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &server->port_);
+  builder.AddListeningPort(options.listen, credentials, &server->port_);
   builder.RegisterService(server->service_.get());
   builder.SetMaxReceiveMessageSize(8 << 20);
   server->server_ = builder.BuildAndStart();

@@ -11,6 +11,7 @@
 #include "fracrecon/v1/reconstruction.grpc.pb.h"
 #include "server/core/api_error.h"
 #include "server/core/reconstruction_service.h"
+#include "server/core/token_store.h"
 
 namespace fracrecon::server {
 
@@ -18,7 +19,8 @@ grpc::Status ToGrpcStatus(const ApiError& error);
 
 class GrpcReconstructionService final : public v1::Reconstruction::Service {
  public:
-  explicit GrpcReconstructionService(ReconstructionService& core) : core_(core) {}
+  // tokens == nullptr: no authentication, every caller is "anonymous".
+  GrpcReconstructionService(ReconstructionService& core, TokenStore* tokens) : core_(core), tokens_(tokens) {}
 
   grpc::Status CreateJob(grpc::ServerContext*, const v1::CreateJobRequest*, v1::Job*) override;
   grpc::Status UploadSeries(grpc::ServerContext*, grpc::ServerReader<v1::UploadSeriesRequest>*,
@@ -35,15 +37,24 @@ class GrpcReconstructionService final : public v1::Reconstruction::Service {
                                 grpc::ServerWriter<v1::ArtifactChunk>*) override;
   grpc::Status AdjustFragment(grpc::ServerContext*, const v1::AdjustFragmentRequest*, v1::JobResult*) override;
   grpc::Status DeleteJob(grpc::ServerContext*, const v1::DeleteJobRequest*, v1::DeleteJobResponse*) override;
+  grpc::Status ListReceivedSeries(grpc::ServerContext*, const v1::ListReceivedSeriesRequest*,
+                                  v1::ListReceivedSeriesResponse*) override;
 
  private:
   grpc::Status Fail(const ApiError& error, const char* api);
+  // The caller from the "authorization" metadata ("Bearer <token>").
+  ApiResult<Caller> Authenticate(grpc::ServerContext* context, const char* api);
   ReconstructionService& core_;
+  TokenStore* tokens_;
 };
 
 struct GrpcServerOptions {
   std::string listen = "127.0.0.1:50051";  // host:port; port 0 = ephemeral
   bool enable_reflection = true;
+  // PEM files; both empty = plaintext (main allows that on loopback only).
+  std::string tls_cert_file = {};  // certificate chain
+  std::string tls_key_file = {};
+  TokenStore* tokens = nullptr;  // nullptr = no authentication (main: --no-auth, loopback only)
 };
 
 // A running gRPC server with the Reconstruction and health services.

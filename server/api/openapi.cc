@@ -12,7 +12,7 @@ const std::string& OpenApiDocument() {
   "info": {"title": "fracrecon", "version": "v1",
            "description": "Reconstruction jobs. Bodies are the Protobuf JSON mapping of fracrecon.v1 messages (proto field names). Errors are RFC 7807 application/problem+json."},
   "paths": {
-    "/healthz": {"get": {"summary": "liveness", "responses": {"200": {"description": "serving"}}}},
+    "/healthz": {"get": {"summary": "liveness", "security": [], "responses": {"200": {"description": "serving"}}}},
     "/metrics": {"get": {"summary": "Prometheus text metrics", "responses": {"200": {"description": "metrics"}}}},
     "/v1/jobs": {
       "post": {"summary": "CreateJob (idempotent by request_id)", "requestBody": {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/CreateJobRequest"}}}},
@@ -25,6 +25,9 @@ const std::string& OpenApiDocument() {
     "/v1/jobs/{job_id}": {
       "get": {"summary": "GetJob", "responses": {"200": {"description": "Job"}, "404": {"$ref": "#/components/responses/Problem"}}},
       "delete": {"summary": "DeleteJob", "responses": {"204": {"description": "deleted"}, "409": {"$ref": "#/components/responses/Problem"}}}},
+    "/v1/received-series": {"get": {"summary": "ListReceivedSeries: series pushed over DICOM C-STORE; POST /v1/jobs with fractured_series_instance_uid / intact_series_instance_uid makes a job of them",
+                                    "parameters": [{"name": "complete_only", "in": "query", "schema": {"type": "boolean"}}],
+                                    "responses": {"200": {"description": "ListReceivedSeriesResponse"}, "409": {"$ref": "#/components/responses/Problem"}}}},
     "/v1/jobs/{job_id}:start": {"post": {"summary": "StartJob", "responses": {"200": {"description": "Job"}}}},
     "/v1/jobs/{job_id}:cancel": {"post": {"summary": "CancelJob", "responses": {"200": {"description": "Job"}}}},
     "/v1/jobs/{job_id}/series/{role}/files/{file_name}": {
@@ -37,9 +40,12 @@ const std::string& OpenApiDocument() {
     "/v1/jobs/{job_id}/result": {"get": {"summary": "GetResult", "responses": {"200": {"description": "JobResult"}}}},
     "/v1/jobs/{job_id}/artifacts/{path}": {"get": {"summary": "DownloadArtifact", "responses": {"200": {"description": "the artifact's bytes"}}}}
   },
+  "security": [{"bearerAuth": []}],
   "components": {
+    "securitySchemes": {"bearerAuth": {"type": "http", "scheme": "bearer",
+                                       "description": "a token from `fracrecond token create NAME`; /healthz and /v1/openapi.json need none"}},
     "schemas": {
-      "CreateJobRequest": {"type": "object", "properties": {"request_id": {"type": "string"}, "display_name": {"type": "string"}, "parameters": {"type": "object"}}},
+      "CreateJobRequest": {"type": "object", "properties": {"request_id": {"type": "string"}, "display_name": {"type": "string"}, "parameters": {"type": "object"}, "fractured_series_instance_uid": {"type": "string"}, "intact_series_instance_uid": {"type": "string"}}},
       "Problem": {"type": "object", "properties": {"type": {"type": "string"}, "title": {"type": "string"}, "status": {"type": "integer"}, "detail": {"type": "string"}, "code": {"type": "string"}}}
     },
     "responses": {"Problem": {"description": "RFC 7807 problem details", "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}}}

@@ -81,6 +81,7 @@ v1::Job ToProto(const JobRecord& job) {
   v1::Job out;
   out.set_job_id(job.id);
   out.set_request_id(job.request_id);
+  out.set_owner(job.owner);
   out.set_display_name(job.display_name);
   out.set_state(ToProto(job.state));
   out.set_current_stage(job.CurrentStage());
@@ -146,6 +147,28 @@ v1::JobResult ToProto(const JobResultInfo& r) {
     if (result.ok()) *out.mutable_result() = std::move(result).value();
   }
   return out;
+}
+
+v1::ListReceivedSeriesResponse ToProto(const std::vector<ReceivedSeries>& series) {
+  v1::ListReceivedSeriesResponse out;
+  for (const ReceivedSeries& s : series) {
+    v1::ReceivedSeries* r = out.add_series();
+    r->set_study_instance_uid(s.study_instance_uid);
+    r->set_series_instance_uid(s.series_instance_uid);
+    r->set_files(s.files);
+    r->set_bytes(s.bytes);
+    *r->mutable_last_received_time() = Time(s.last_received_ms);
+    r->set_complete(s.complete);
+  }
+  return out;
+}
+
+CreateJobInput FromProto(const v1::CreateJobRequest& request) {
+  return {.request_id = request.request_id(),
+          .display_name = request.display_name(),
+          .parameters = FromProto(request.parameters()),
+          .fractured_series_instance_uid = request.fractured_series_instance_uid(),
+          .intact_series_instance_uid = request.intact_series_instance_uid()};
 }
 
 JobParameters FromProto(const v1::JobParameters& parameters) {

@@ -18,6 +18,9 @@ v1::JobEvent ToProto(const JobEvent& event);
 v1::JobResult ToProto(const JobResultInfo& result);
 v1::JobState ToProto(JobState state);
 v1::SeriesRole ToProto(SeriesRole role);
+v1::ListReceivedSeriesResponse ToProto(const std::vector<ReceivedSeries>& series);
+// CreateJobRequest -> the core's input (both adapters).
+CreateJobInput FromProto(const v1::CreateJobRequest& request);
 
 JobParameters FromProto(const v1::JobParameters& parameters);
 ApiResult<SeriesRole> FromProto(v1::SeriesRole role);

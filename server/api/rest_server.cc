@@ -6,12 +6,13 @@
 #include <chrono>
 #include <map>
 
+#include <spdlog/spdlog.h>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/ssl.hpp>
 #include <boost/asio/write.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <nlohmann/json.hpp>
-#include <spdlog/spdlog.h>
 
 #include "server/api/proto_convert.h"
 #include "server/core/status_table.h"
@@ -97,6 +98,7 @@ struct RestServer::Impl {
   RestServerOptions options;
   asio::io_context io;
   tcp::acceptor acceptor{io};
+  std::unique_ptr<asio::ssl::context> tls;  // null = plaintext
   std::thread accept_thread;
   std::mutex mutex;
   std::map<int, std::thread> connections;  // by native socket handle
@@ -129,15 +131,31 @@ struct RestServer::Impl {
       timeval timeout{options.idle_timeout_s, 0};
       setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
       setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &timeout, sizeof timeout);
-      connections[fd] = std::thread([this, s = std::move(socket), fd]() mutable {
-        Serve(s);
+      std::string peer;
+      const tcp::endpoint remote = socket.remote_endpoint(ec);
+      if (!ec) peer = remote.address().to_string() + ":" + std::to_string(remote.port());
+      connections[fd] = std::thread([this, s = std::move(socket), fd, peer]() mutable {
+        if (tls) {
+          asio::ssl::stream<tcp::socket&> stream(s, *tls);
+          boost::system::error_code handshake_error;
+          stream.handshake(asio::ssl::stream_base::server, handshake_error);
+          if (!handshake_error) {
+            Serve(stream, peer);
+            stream.shutdown(handshake_error);  // close_notify; errors from a vanished client do not matter
+          }
+        } else {
+          Serve(s, peer);
+        }
+        boost::system::error_code ignored;
+        s.shutdown(tcp::socket::shutdown_both, ignored);
         std::lock_guard done_lock(mutex);
         finished.push_back(fd);
       });
     }
   }
 
-  void Serve(tcp::socket& socket) {
+  template <typename Stream>
+  void Serve(Stream& socket, const std::string& peer) {
     beast::flat_buffer buffer;
     while (!stopping) {
       http::request_parser<http::string_body> parser;
@@ -156,19 +174,20 @@ struct RestServer::Impl {
       if (ec) break;
       Request req = parser.release();
       bool streamed = false;
-      Response res = Handle(req, socket, streamed);
+      Response res = Handle(req, socket, peer, streamed);
       if (streamed) break;  // SSE wrote its own response and closes
       if (res.result_int() >= 400) {
-        core.CountError(ApiCodeFromName(std::string(res.reason())), "rest");
+        // The canonical name is the problem's "code" (the HTTP status alone is ambiguous).
+        const auto problem = nlohmann::json::parse(res.body(), nullptr, false);
+        core.CountError(ApiCodeFromName(problem.is_object() ? problem.value("code", "") : ""), "rest");
       }
       http::write(socket, res, ec);
       if (ec || !res.keep_alive()) break;
     }
-    boost::system::error_code ignored;
-    socket.shutdown(tcp::socket::shutdown_both, ignored);
   }
 
-  Response Handle(const Request& req, tcp::socket& socket, bool& streamed) {
+  template <typename Stream>
+  Response Handle(const Request& req, Stream& socket, const std::string& peer, bool& streamed) {
     const std::string target(req.target());
     const size_t qmark = target.find('?');
     const std::string path = target.substr(0, qmark);
@@ -180,6 +199,22 @@ struct RestServer::Impl {
       Response res = Json(req, http::status::ok, R"({"status":"SERVING"})");
       return res;
     }
+    if (path == "/v1/openapi.json" && method == http::verb::get)
+      return Json(req, http::status::ok, OpenApiDocument());
+    Caller caller;
+    caller.peer = peer;
+    if (options.tokens != nullptr) {
+      const beast::string_view header = req[http::field::authorization];
+      auto authenticated = options.tokens->Authenticate(std::string_view(header.data(), header.size()));
+      if (!authenticated.ok()) {
+        core.AuditRefused(caller, "rest");
+        Response res = Problem(req, authenticated.error());
+        res.set(http::field::www_authenticate, "Bearer realm=\"fracrecon\"");
+        return res;
+      }
+      authenticated->peer = peer;
+      caller = std::move(authenticated).value();
+    }
     if (path == "/metrics" && method == http::verb::get) {
       core.UpdateStateGauges();
       Response res{http::status::ok, req.version()};
@@ -189,7 +224,12 @@ struct RestServer::Impl {
       res.prepare_payload();
       return res;
     }
-    if (path == "/v1/openapi.json" && method == http::verb::get) return Json(req, http::status::ok, OpenApiDocument());
+    if (path == "/v1/received-series" && method == http::verb::get) {
+      auto series = core.ListReceivedSeries(
+          caller, query.count("complete_only") && query.at("complete_only") == "true");
+      if (!series.ok()) return Problem(req, series.error());
+      return Json(req, http::status::ok, ToJson(ToProto(series.value())));
+    }
     if (parts.size() < 2 || parts[0] != "v1" || Verb(parts[1]).first != "jobs") {
       return Problem(req, {ApiCode::kNotFound, "no resource " + path});
     }
@@ -201,8 +241,7 @@ struct RestServer::Impl {
           const ApiStatus parsed = FromJson(req.body(), body);
           if (!parsed.ok()) return Problem(req, parsed.error());
         }
-        auto outcome = core.CreateJob({.request_id = body.request_id(), .display_name = body.display_name(),
-                                       .parameters = FromProto(body.parameters())});
+        auto outcome = core.CreateJob(caller, FromProto(body));
         if (!outcome.ok()) return Problem(req, outcome.error());
         Response res = Json(req, outcome->created ? http::status::created : http::status::ok,
                             ToJson(ToProto(outcome->job)));
@@ -224,7 +263,7 @@ struct RestServer::Impl {
           if (!state) return Problem(req, {ApiCode::kInvalidArgument, "state: unknown job state"});
           q.states.push_back(*state);
         }
-        auto page = core.ListJobs(q);
+        auto page = core.ListJobs(caller, q);
         if (!page.ok()) return Problem(req, page.error());
         v1::ListJobsResponse out;
         for (const JobRecord& job : page->jobs) *out.add_jobs() = ToProto(job);
@@ -237,13 +276,13 @@ struct RestServer::Impl {
     if (parts.size() == 3) {
       ApiResult<JobRecord> job = MakeApiError(ApiCode::kInvalidArgument, "method not allowed");
       if (verb == "start" && method == http::verb::post) {
-        job = core.StartJob(job_id);
+        job = core.StartJob(caller, job_id);
       } else if (verb == "cancel" && method == http::verb::post) {
-        job = core.CancelJob(job_id);
+        job = core.CancelJob(caller, job_id);
       } else if (verb.empty() && method == http::verb::get) {
-        job = core.GetJob(job_id);
+        job = core.GetJob(caller, job_id);
       } else if (verb.empty() && method == http::verb::delete_) {
-        const ApiStatus deleted = core.DeleteJob(job_id);
+        const ApiStatus deleted = core.DeleteJob(caller, job_id);
         if (!deleted.ok()) return Problem(req, deleted.error());
         Response res{http::status::no_content, req.version()};
         res.keep_alive(req.keep_alive());
@@ -257,17 +296,17 @@ struct RestServer::Impl {
     }
     const std::string& resource = parts[3];
     if (resource == "events" && parts.size() == 4 && method == http::verb::get) {
-      return Events(req, socket, job_id, streamed);
+      return Events(req, socket, caller, job_id, streamed);
     }
     if (resource == "result" && parts.size() == 4 && method == http::verb::get) {
-      auto result = core.GetResult(job_id);
+      auto result = core.GetResult(caller, job_id);
       if (!result.ok()) return Problem(req, result.error());
       return Json(req, http::status::ok, ToJson(ToProto(result.value())));
     }
     if (resource == "artifacts" && parts.size() >= 5 && method == http::verb::get) {
       std::string rel;
       for (size_t i = 4; i < parts.size(); ++i) rel += (i > 4 ? "/" : "") + parts[i];
-      auto reader = core.OpenArtifact(job_id, rel);
+      auto reader = core.OpenArtifact(caller, job_id, rel);
       if (!reader.ok()) return Problem(req, reader.error());
       auto data = (*reader)->Read(0, (*reader)->size());
       if (!data.ok()) return Problem(req, data.error());
@@ -283,14 +322,14 @@ struct RestServer::Impl {
       auto role = Role(role_name);
       if (!role.ok()) return Problem(req, role.error());
       if (parts.size() == 5 && series_verb == "commit" && method == http::verb::post) {
-        auto series = core.CommitSeries(job_id, role.value());
+        auto series = core.CommitSeries(caller, job_id, role.value());
         if (!series.ok()) return Problem(req, series.error());
         return Json(req, http::status::ok, ToJson(ToProto(series.value())));
       }
       if (parts.size() == 7 && parts[5] == "files") {
         const std::string& name = parts[6];
         if (method == http::verb::get) {
-          auto state = core.QueryUpload(job_id, role.value(), name);
+          auto state = core.QueryUpload(caller, job_id, role.value(), name);
           if (!state.ok()) return Problem(req, state.error());
           v1::QueryUploadResponse out;
           out.set_committed_size(state->size);
@@ -309,7 +348,7 @@ struct RestServer::Impl {
               return Problem(req, {ApiCode::kInvalidArgument, "offset: not a number"});
             }
           }
-          auto session = core.BeginUpload();
+          auto session = core.BeginUpload(caller);
           const ApiStatus status = session->Write({.job_id = job_id, .role = role.value(), .file_name = name,
                                                    .offset = offset, .data = req.body(), .finish_file = true,
                                                    .sha256 = sha});
@@ -328,8 +367,10 @@ struct RestServer::Impl {
 
   // Server-sent events: one "data:" line per JobEvent (JSON mapping), until the
   // job ends, the client goes away or the server stops.
-  Response Events(const Request& req, tcp::socket& socket, const std::string& job_id, bool& streamed) {
-    auto snapshot = core.WatchSnapshot(job_id);
+  template <typename Stream>
+  Response Events(const Request& req, Stream& socket, const Caller& caller, const std::string& job_id,
+                  bool& streamed) {
+    auto snapshot = core.WatchSnapshot(caller, job_id);
     if (!snapshot.ok()) return Problem(req, snapshot.error());
     streamed = true;
     boost::system::error_code ec;
@@ -380,6 +421,23 @@ ApiResult<std::unique_ptr<RestServer>> RestServer::Start(ReconstructionService& 
     return MakeApiError(ApiCode::kUnavailable,
                         "REST: cannot listen on " + options.address + ":" + std::to_string(options.port) + ": " +
                             ec.message());
+  }
+  if (options.tls_cert_file.empty() != options.tls_key_file.empty()) {
+    return MakeApiError(ApiCode::kInvalidArgument, "REST TLS: give both a certificate and a key file");
+  }
+  if (!options.tls_cert_file.empty()) {
+    impl.tls = std::make_unique<asio::ssl::context>(asio::ssl::context::tls_server);
+    impl.tls->set_options(asio::ssl::context::default_workarounds | asio::ssl::context::no_sslv2 |
+                              asio::ssl::context::no_sslv3 | asio::ssl::context::no_tlsv1 |
+                              asio::ssl::context::no_tlsv1_1 | asio::ssl::context::single_dh_use,
+                          ec);
+    if (!ec) impl.tls->use_certificate_chain_file(options.tls_cert_file, ec);
+    if (!ec) impl.tls->use_private_key_file(options.tls_key_file, asio::ssl::context::pem, ec);
+    if (ec) {
+      return MakeApiError(ApiCode::kFailedPrecondition, "REST TLS: cannot load " + options.tls_cert_file +
+                                                            " / " + options.tls_key_file + ": " +
+                                                            ec.message());
+    }
   }
   server->port_ = impl.acceptor.local_endpoint().port();
   impl.accept_thread = std::thread([&impl] { impl.AcceptLoop(); });

@@ -4,7 +4,10 @@
 // server/README.md for the resources; /v1/openapi.json describes them.
 //
 // One thread per connection (bounded by max_connections; further connections
-// get 503), synchronous Beast I/O with socket timeouts. Plaintext only.
+// get 503), synchronous Beast I/O with socket timeouts; TLS (OpenSSL through
+// Boost.Asio, TLS 1.2 or newer) when a certificate and key are given. Every
+// resource except /healthz and /v1/openapi.json needs a bearer token when a
+// TokenStore is given.
 #pragma once
 
 #include <atomic>
@@ -18,6 +21,7 @@
 
 #include "server/core/api_error.h"
 #include "server/core/reconstruction_service.h"
+#include "server/core/token_store.h"
 
 namespace fracrecon::server {
 
@@ -27,6 +31,10 @@ struct RestServerOptions {
   int max_connections = 64;
   int64_t max_body_bytes = 256LL << 20;  // one uploaded file
   int idle_timeout_s = 30;
+  // PEM files; both empty = plaintext (main allows that on loopback only).
+  std::string tls_cert_file = {};  // certificate chain
+  std::string tls_key_file = {};
+  TokenStore* tokens = nullptr;  // nullptr = no authentication (main: --no-auth, loopback only)
 };
 
 class RestServer {

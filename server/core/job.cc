@@ -129,6 +129,7 @@ std::string JobToJson(const JobRecord& job) {
   }
   json j{{"record_version", 1},
          {"id", job.id},
+         {"owner", job.owner},
          {"request_id", job.request_id},
          {"display_name", job.display_name},
          {"state", JobStateName(job.state)},
@@ -147,6 +148,7 @@ ApiResult<JobRecord> JobFromJson(std::string_view text) {
     const json j = json::parse(text);
     JobRecord job;
     job.id = j.at("id").get<std::string>();
+    job.owner = j.value("owner", "");
     job.request_id = j.value("request_id", "");
     job.display_name = j.value("display_name", "");
     const auto state = JobStateFromName(j.at("state").get<std::string>());

@@ -75,7 +75,8 @@ struct SeriesRecord {
 
 struct JobRecord {
   std::string id = {};
-  std::string request_id = {};
+  std::string owner = {};       // the principal that created it (caller.h); "" in records before ownership
+  std::string request_id = {};  // unique per owner
   std::string display_name = {};
   JobState state = JobState::kCreated;
   JobParameters parameters = {};

@@ -41,20 +41,25 @@ std::vector<StageRecord> JobManager::InitialStages() const {
 }
 
 ApiStatus JobManager::Start() {
-  std::vector<std::string> resume;
+  std::vector<std::pair<std::string, int64_t>> resume;  // id, memory estimate
   ListQuery query{.states = {JobState::kQueued, JobState::kRunning}, .page_size = 1000, .page_token = ""};
   while (true) {
     FRACRECON_API_ASSIGN_OR_RETURN(ListPage page, store_.List(query));
-    for (const JobRecord& job : page.jobs) resume.push_back(job.id);
+    for (const JobRecord& job : page.jobs) {
+      resume.emplace_back(job.id, options_.memory_budget_bytes > 0
+                                      ? std::min(EstimateJobMemory(job, options_.bytes_per_voxel),
+                                                 options_.memory_budget_bytes)
+                                      : 0);
+    }
     if (page.next_page_token.empty()) break;
     query.page_token = page.next_page_token;
   }
   {
     std::lock_guard lock(queue_mutex_);
     stopping_ = false;
-    for (const std::string& id : resume) {
+    for (const auto& [id, memory_bytes] : resume) {
       if (active_.count(id) == 0) {
-        active_[id] = Active{};
+        active_[id] = Active{.token = {}, .user_cancel = false, .memory_bytes = memory_bytes};
         queue_.push_back(id);
         Log()->info("job_id={} resuming after restart", id);
       }
@@ -96,7 +101,38 @@ ApiResult<JobRecord> JobManager::Mutate(const std::string& job_id, const std::fu
   return job;
 }
 
+int64_t EstimateJobMemory(const JobRecord& job, double bytes_per_voxel) {
+  double voxels = 0;
+  for (const SeriesRecord& s : job.series) {
+    if (s.committed) voxels += double(s.dimensions[0]) * double(s.dimensions[1]) * double(s.dimensions[2]);
+  }
+  return static_cast<int64_t>(voxels * bytes_per_voxel);
+}
+
+int64_t JobManager::memory_reserved() const {
+  std::lock_guard lock(queue_mutex_);
+  return memory_reserved_;
+}
+
+bool JobManager::Fits(const std::string& job_id) const {
+  if (options_.memory_budget_bytes <= 0 || running_ == 0) return true;
+  const auto it = active_.find(job_id);
+  const int64_t need = it == active_.end() ? 0 : it->second.memory_bytes;
+  return memory_reserved_ + need <= options_.memory_budget_bytes;
+}
+
 ApiResult<JobRecord> JobManager::Submit(const std::string& job_id) {
+  int64_t need = 0;
+  if (options_.memory_budget_bytes > 0) {
+    FRACRECON_API_ASSIGN_OR_RETURN(JobRecord record, store_.Get(job_id));
+    need = EstimateJobMemory(record, options_.bytes_per_voxel);
+    if (need > options_.memory_budget_bytes) {
+      return MakeApiError(ApiCode::kResourceExhausted,
+                          "job " + job_id + " needs about " + std::to_string(need >> 20) +
+                              " MiB, more than the server's memory budget of " +
+                              std::to_string(options_.memory_budget_bytes >> 20) + " MiB");
+    }
+  }
   FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, Mutate(job_id, [](JobRecord& j) -> ApiStatus {
     if (j.state != JobState::kCreated) {
       return MakeApiError(ApiCode::kFailedPrecondition,
@@ -107,10 +143,10 @@ ApiResult<JobRecord> JobManager::Submit(const std::string& job_id) {
   }));
   {
     std::lock_guard lock(queue_mutex_);
-    active_[job_id] = Active{};
+    active_[job_id] = Active{.token = {}, .user_cancel = false, .memory_bytes = need};
     queue_.push_back(job_id);
   }
-  queue_cv_.notify_one();
+  queue_cv_.notify_all();
   if (metrics_ != nullptr) metrics_->Add("fracrecon_jobs_started_total", 1);
   return job;
 }
@@ -123,6 +159,7 @@ ApiResult<JobRecord> JobManager::Cancel(const std::string& job_id) {
     if (it != queue_.end()) {
       queue_.erase(it);
       active_.erase(job_id);
+      queue_cv_.notify_all();  // the head may have changed
     } else if (auto active = active_.find(job_id); active != active_.end()) {
       active->second.user_cancel = true;
       active->second.token.Cancel();
@@ -154,17 +191,27 @@ void JobManager::SlotLoop() {
   while (true) {
     std::string job_id;
     CancelToken token;
+    int64_t memory_bytes = 0;
     {
       std::unique_lock lock(queue_mutex_);
-      queue_cv_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
+      // FIFO: only the head may start, once its memory estimate fits.
+      queue_cv_.wait(lock, [this] { return stopping_ || (!queue_.empty() && Fits(queue_.front())); });
       if (stopping_) return;
       job_id = queue_.front();
       queue_.pop_front();
       token = active_[job_id].token;
+      memory_bytes = active_[job_id].memory_bytes;
+      memory_reserved_ += memory_bytes;
+      ++running_;
     }
     arena_->execute([&] { RunJob(job_id, token); });
-    std::lock_guard lock(queue_mutex_);
-    active_.erase(job_id);
+    {
+      std::lock_guard lock(queue_mutex_);
+      active_.erase(job_id);
+      memory_reserved_ -= memory_bytes;
+      --running_;
+    }
+    queue_cv_.notify_all();  // the next job may fit now
   }
 }
 

@@ -52,7 +52,17 @@ struct JobManagerOptions {
   int max_events_per_job = 4096;  // older progress events are dropped first
   // Least time between persisted progress updates of a running stage.
   std::chrono::milliseconds progress_persist_interval{1000};
+  // Memory budget over running jobs; 0 = none. A job's need is estimated from
+  // its committed series: voxels x bytes_per_voxel (the volumes, smoothed
+  // copies, labels and distance fields of the stages). The queue head waits
+  // until it fits (or nothing else runs); a job that alone exceeds the budget
+  // is refused at Submit.
+  int64_t memory_budget_bytes = 0;
+  double bytes_per_voxel = 48.0;
 };
+
+// The estimate the budget uses, in bytes.
+int64_t EstimateJobMemory(const JobRecord& job, double bytes_per_voxel);
 
 struct EventBatch {
   std::vector<JobEvent> events = {};
@@ -85,6 +95,8 @@ class JobManager {
   // Queued or created: cancelled now. Running: cancel requested, effective at
   // the job's next check. Terminal: kFailedPrecondition.
   ApiResult<JobRecord> Cancel(const std::string& job_id);
+  // Bytes of the memory budget held by running jobs (for tests and /metrics).
+  int64_t memory_reserved() const;
   bool IsActive(const std::string& job_id) const;  // queued or running here
   void Forget(const std::string& job_id);           // drops a deleted job's events
 
@@ -96,7 +108,9 @@ class JobManager {
   struct Active {
     CancelToken token;
     bool user_cancel = false;
+    int64_t memory_bytes = 0;  // the estimate, reserved while running
   };
+  bool Fits(const std::string& job_id) const;  // with queue_mutex_ held
   struct EventLog {
     std::deque<JobEvent> events = {};
     int64_t next_sequence = 1;
@@ -123,6 +137,8 @@ class JobManager {
   std::deque<std::string> queue_;
   std::map<std::string, Active> active_;  // queued or running
   bool stopping_ = false;
+  int64_t memory_reserved_ = 0;
+  int running_ = 0;
   std::vector<std::thread> slots_ = {};
 
   mutable std::mutex events_mutex_;

@@ -3,6 +3,7 @@
 // (ARCHITECTURE §7). Implementations are thread-safe.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,7 @@ struct CreateOutcome {
 
 struct ListQuery {
   std::vector<JobState> states = {};  // empty = all
+  std::optional<std::string> owner = {};  // nullopt = every owner's jobs
   int page_size = 50;            // 1..1000
   std::string page_token = {};        // opaque, from ListPage::next_page_token
 };
@@ -30,8 +32,8 @@ struct ListPage {
 class JobStore {
  public:
   virtual ~JobStore() = default;
-  // Inserts `job`; when a job with the same non-empty request_id exists, returns
-  // that one with created = false (idempotent create).
+  // Inserts `job`; when a job of the same owner with the same non-empty
+  // request_id exists, returns that one with created = false (idempotent create).
   virtual ApiResult<CreateOutcome> Create(const JobRecord& job) = 0;
   virtual ApiResult<JobRecord> Get(const std::string& id) = 0;
   // Replaces the record; kNotFound if absent. Durable when it returns.

@@ -34,8 +34,13 @@ std::string NewJobId() {
 }
 
 ReconstructionService::ReconstructionService(JobStore& store, ArtifactStore& artifacts, JobManager& manager,
-                                             Metrics& metrics)
-    : store_(store), artifacts_(artifacts), manager_(manager), metrics_(metrics) {
+                                             Metrics& metrics, AuditLog* audit, ReceivedSeriesStore* received)
+    : store_(store),
+      artifacts_(artifacts),
+      manager_(manager),
+      metrics_(metrics),
+      audit_(audit),
+      received_(received) {
   metrics_.Describe("fracrecon_jobs", "gauge", "jobs by state");
   metrics_.Describe("fracrecon_jobs_created_total", "counter", "jobs created");
   metrics_.Describe("fracrecon_upload_bytes_total", "counter", "upload bytes received");
@@ -52,29 +57,95 @@ void ReconstructionService::CountError(ApiCode code, std::string_view api) {
                "code=\"" + std::string(ApiCodeName(code)) + "\",api=\"" + std::string(api) + "\"");
 }
 
-ApiResult<CreateOutcome> ReconstructionService::CreateJob(const CreateJobInput& input) {
-  FRACRECON_API_RETURN_IF_ERROR(ValidateRequestId(input.request_id));
-  FRACRECON_API_RETURN_IF_ERROR(ValidateParameters(input.parameters));
-  if (input.display_name.size() > 256) {
-    return MakeApiError(ApiCode::kInvalidArgument, "display_name: at most 256 characters");
+void ReconstructionService::Audit(const Caller& caller, std::string_view action, std::string_view job_id,
+                                  const ApiStatus& status, std::string_view detail) {
+  if (audit_ != nullptr) {
+    audit_->Record(caller, action, job_id, status.ok() ? ApiCode::kOk : status.error().code, detail);
   }
-  JobRecord job;
-  job.id = NewJobId();
-  job.request_id = input.request_id;
-  job.display_name = input.display_name;
-  job.parameters = input.parameters;
-  job.stages = manager_.InitialStages();
-  job.create_ms = job.update_ms = NowMs();
-  FRACRECON_API_ASSIGN_OR_RETURN(CreateOutcome outcome, store_.Create(job));
-  if (outcome.created) {
-    metrics_.Add("fracrecon_jobs_created_total", 1);
-    spdlog::info("job_id={} created", outcome.job.id);
-  }
+}
+
+void ReconstructionService::AuditRefused(const Caller& caller, std::string_view action) {
+  if (audit_ != nullptr) audit_->Record(caller, action, "", ApiCode::kUnauthenticated);
+}
+
+ApiResult<JobRecord> ReconstructionService::OwnedJob(const Caller& caller, const std::string& job_id) {
+  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, store_.Get(job_id));
+  // Another owner's job is answered exactly like a missing one.
+  if (!MayAccess(caller, job.owner))
+    return MakeApiError(ApiCode::kNotFound, "job " + job_id + " does not exist");
+  return job;
+}
+
+ApiResult<CreateOutcome> ReconstructionService::CreateJob(const Caller& caller, const CreateJobInput& input) {
+  auto outcome = [&]() -> ApiResult<CreateOutcome> {
+    FRACRECON_API_RETURN_IF_ERROR(ValidateRequestId(input.request_id));
+    FRACRECON_API_RETURN_IF_ERROR(ValidateParameters(input.parameters));
+    if (input.display_name.size() > 256) {
+      return MakeApiError(ApiCode::kInvalidArgument, "display_name: at most 256 characters");
+    }
+    // Received series must exist and be complete before a job is made of them.
+    const std::vector<std::pair<SeriesRole, std::string>> received = [&] {
+      std::vector<std::pair<SeriesRole, std::string>> out;
+      if (!input.fractured_series_instance_uid.empty()) {
+        out.emplace_back(SeriesRole::kFractured, input.fractured_series_instance_uid);
+      }
+      if (!input.intact_series_instance_uid.empty()) {
+        out.emplace_back(SeriesRole::kIntact, input.intact_series_instance_uid);
+      }
+      return out;
+    }();
+    if (!received.empty() && received_ == nullptr) {
+      return MakeApiError(ApiCode::kFailedPrecondition,
+                          "this server has no DICOM receiver; upload the series instead");
+    }
+    if (received.size() == 2 && received[0].second == received[1].second) {
+      return MakeApiError(ApiCode::kInvalidArgument, "the fractured and intact series must differ");
+    }
+    for (const auto& [role, uid] : received) {
+      FRACRECON_API_ASSIGN_OR_RETURN(ReceivedSeries found, received_->Find(uid, NowMs()));
+      if (!found.complete) {
+        return MakeApiError(ApiCode::kFailedPrecondition,
+                            "received series " + uid + " is still arriving (no instance for " +
+                                std::to_string(received_->quiet_period().count() / 1000) +
+                                " s counts as complete); try again later");
+      }
+    }
+    JobRecord job;
+    job.id = NewJobId();
+    job.owner = caller.name;
+    job.request_id = input.request_id;
+    job.display_name = input.display_name;
+    job.parameters = input.parameters;
+    job.stages = manager_.InitialStages();
+    job.create_ms = job.update_ms = NowMs();
+    FRACRECON_API_ASSIGN_OR_RETURN(CreateOutcome outcome, store_.Create(job));
+    if (outcome.created) {
+      metrics_.Add("fracrecon_jobs_created_total", 1);
+      spdlog::info("job_id={} created by {}", outcome.job.id, caller.name);
+      for (const auto& [role, uid] : received) {
+        auto imported = ImportReceived(caller, outcome.job.id, role, uid);
+        if (!imported.ok()) {
+          // No half-made job: the caller retries the whole create.
+          (void)store_.Delete(outcome.job.id);
+          (void)artifacts_.DeleteJob(outcome.job.id);
+          return imported.error();
+        }
+      }
+      if (!received.empty()) {
+        FRACRECON_API_ASSIGN_OR_RETURN(outcome.job, store_.Get(outcome.job.id));
+      }
+    }
+    return outcome;
+  }();
+  Audit(caller, "job.create", outcome.ok() ? outcome->job.id : "",
+        outcome.ok() ? ApiStatus() : outcome.error(),
+        outcome.ok() && !outcome->created ? "existing request_id" : "");
   return outcome;
 }
 
-ApiStatus ReconstructionService::CheckUploadable(const std::string& job_id, SeriesRole role) {
-  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, store_.Get(job_id));
+ApiStatus ReconstructionService::CheckUploadable(const Caller& caller, const std::string& job_id,
+                                                 SeriesRole role) {
+  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, OwnedJob(caller, job_id));
   if (job.state != JobState::kCreated) {
     return MakeApiError(ApiCode::kFailedPrecondition,
                         "job " + job_id + " is " + std::string(JobStateName(job.state)) + "; uploads are closed");
@@ -87,7 +158,26 @@ ApiStatus ReconstructionService::CheckUploadable(const std::string& job_id, Seri
   return {};
 }
 
+UploadSession::~UploadSession() {
+  if (job_id_.empty() && last_error_ == ApiCode::kOk) return;  // nothing was attempted
+  int64_t bytes = 0;
+  for (const UploadFileState& f : completed_) bytes += f.size;
+  const std::string detail = std::string(SeriesRoleName(role_)) + ": " + std::to_string(completed_.size()) +
+                             " files, " + std::to_string(bytes) + " bytes verified";
+  service_.Audit(caller_, "series.upload", job_id_,
+                 last_error_ == ApiCode::kOk ? ApiStatus() : ApiStatus(ApiError{last_error_, ""}), detail);
+}
+
 ApiStatus UploadSession::Write(const UploadChunk& chunk) {
+  ApiStatus status = WriteUnaudited(chunk);
+  if (!status.ok()) {
+    last_error_ = status.error().code;
+    if (job_id_.empty()) job_id_ = chunk.job_id.substr(0, 64);
+  }
+  return status;
+}
+
+ApiStatus UploadSession::WriteUnaudited(const UploadChunk& chunk) {
   const bool same_file =
       writer_ && chunk.job_id == job_id_ && chunk.role == role_ && chunk.file_name == file_name_;
   if (!same_file) {
@@ -96,7 +186,7 @@ ApiStatus UploadSession::Write(const UploadChunk& chunk) {
                           file_name_ + ": a new file began before this one's last chunk (finish_file)");
     }
     FRACRECON_API_RETURN_IF_ERROR(ValidateFileName(chunk.file_name));
-    FRACRECON_API_RETURN_IF_ERROR(service_.CheckUploadable(chunk.job_id, chunk.role));
+    FRACRECON_API_RETURN_IF_ERROR(service_.CheckUploadable(caller_, chunk.job_id, chunk.role));
     FRACRECON_API_ASSIGN_OR_RETURN(writer_,
                                    service_.artifacts_.OpenUpload(chunk.job_id, chunk.role, chunk.file_name, chunk.offset));
     job_id_ = chunk.job_id;
@@ -131,14 +221,21 @@ ApiStatus UploadSession::Write(const UploadChunk& chunk) {
   return {};
 }
 
-ApiResult<UploadFileState> ReconstructionService::QueryUpload(const std::string& job_id, SeriesRole role,
-                                                              const std::string& file_name) {
-  FRACRECON_API_RETURN_IF_ERROR(store_.Get(job_id));
+ApiResult<UploadFileState> ReconstructionService::QueryUpload(const Caller& caller, const std::string& job_id,
+                                                              SeriesRole role, const std::string& file_name) {
+  FRACRECON_API_RETURN_IF_ERROR(OwnedJob(caller, job_id));
   return artifacts_.QueryUpload(job_id, role, file_name);
 }
 
-ApiResult<SeriesRecord> ReconstructionService::CommitSeries(const std::string& job_id, SeriesRole role) {
-  FRACRECON_API_RETURN_IF_ERROR(CheckUploadable(job_id, role));
+ApiResult<SeriesRecord> ReconstructionService::CommitSeries(const Caller& caller, const std::string& job_id,
+                                                            SeriesRole role) {
+  return Audited(caller, "series.commit", job_id, CommitSeriesUnaudited(caller, job_id, role));
+}
+
+ApiResult<SeriesRecord> ReconstructionService::CommitSeriesUnaudited(const Caller& caller,
+                                                                     const std::string& job_id,
+                                                                     SeriesRole role) {
+  FRACRECON_API_RETURN_IF_ERROR(CheckUploadable(caller, job_id, role));
   FRACRECON_API_ASSIGN_OR_RETURN(std::vector<UploadFileState> files, artifacts_.ListUploads(job_id, role));
   const std::string r(SeriesRoleName(role));
   SeriesRecord series{.role = role};
@@ -183,8 +280,13 @@ ApiResult<SeriesRecord> ReconstructionService::CommitSeries(const std::string& j
   return series;
 }
 
-ApiResult<JobRecord> ReconstructionService::StartJob(const std::string& job_id) {
-  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, store_.Get(job_id));
+ApiResult<JobRecord> ReconstructionService::StartJob(const Caller& caller, const std::string& job_id) {
+  return Audited(caller, "job.start", job_id, StartJobUnaudited(caller, job_id));
+}
+
+ApiResult<JobRecord> ReconstructionService::StartJobUnaudited(const Caller& caller,
+                                                              const std::string& job_id) {
+  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, OwnedJob(caller, job_id));
   const SeriesRecord* fractured = job.FindSeries(SeriesRole::kFractured);
   if (job.state == JobState::kCreated && (fractured == nullptr || !fractured->committed)) {
     return MakeApiError(ApiCode::kFailedPrecondition,
@@ -193,14 +295,27 @@ ApiResult<JobRecord> ReconstructionService::StartJob(const std::string& job_id) 
   return manager_.Submit(job_id);
 }
 
-ApiResult<JobRecord> ReconstructionService::GetJob(const std::string& job_id) { return store_.Get(job_id); }
+ApiResult<JobRecord> ReconstructionService::GetJob(const Caller& caller, const std::string& job_id) {
+  return Audited(caller, "job.read", job_id, OwnedJob(caller, job_id));
+}
 
-ApiResult<ListPage> ReconstructionService::ListJobs(const ListQuery& query) { return store_.List(query); }
+ApiResult<ListPage> ReconstructionService::ListJobs(const Caller& caller, ListQuery query) {
+  if (!caller.admin) query.owner = caller.name;
+  return Audited(caller, "job.list", "", store_.List(query));
+}
 
-ApiResult<JobRecord> ReconstructionService::CancelJob(const std::string& job_id) { return manager_.Cancel(job_id); }
+ApiResult<JobRecord> ReconstructionService::CancelJob(const Caller& caller, const std::string& job_id) {
+  auto owned = OwnedJob(caller, job_id);
+  return Audited(caller, "job.cancel", job_id, owned.ok() ? manager_.Cancel(job_id) : owned);
+}
 
-ApiResult<JobResultInfo> ReconstructionService::GetResult(const std::string& job_id) {
-  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, store_.Get(job_id));
+ApiResult<JobResultInfo> ReconstructionService::GetResult(const Caller& caller, const std::string& job_id) {
+  return Audited(caller, "result.read", job_id, GetResultUnaudited(caller, job_id));
+}
+
+ApiResult<JobResultInfo> ReconstructionService::GetResultUnaudited(const Caller& caller,
+                                                                   const std::string& job_id) {
+  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, OwnedJob(caller, job_id));
   FRACRECON_API_ASSIGN_OR_RETURN(std::vector<ArtifactInfo> artifacts, artifacts_.ListArtifacts(job_id));
   JobResultInfo info{std::move(job), 1, std::move(artifacts), ""};
   for (const ArtifactInfo& a : info.artifacts) {
@@ -212,15 +327,29 @@ ApiResult<JobResultInfo> ReconstructionService::GetResult(const std::string& job
   return info;
 }
 
-ApiResult<std::unique_ptr<ArtifactReader>> ReconstructionService::OpenArtifact(const std::string& job_id,
+ApiResult<std::unique_ptr<ArtifactReader>> ReconstructionService::OpenArtifact(const Caller& caller,
+                                                                               const std::string& job_id,
                                                                                const std::string& path) {
-  FRACRECON_API_RETURN_IF_ERROR(store_.Get(job_id));
-  return artifacts_.OpenArtifact(job_id, path);
+  auto reader = [&]() -> ApiResult<std::unique_ptr<ArtifactReader>> {
+    FRACRECON_API_RETURN_IF_ERROR(OwnedJob(caller, job_id));
+    return artifacts_.OpenArtifact(job_id, path);
+  }();
+  // Artifact paths are ours (labels.nii.gz, fragments/3.stl): safe to record.
+  Audit(caller, "artifact.download", job_id, reader.ok() ? ApiStatus() : ApiStatus(reader.error()),
+        path.substr(0, 200));
+  return reader;
 }
 
-ApiStatus ReconstructionService::DeleteJob(const std::string& job_id) {
-  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, store_.Get(job_id));
-  if (job.state == JobState::kQueued || job.state == JobState::kRunning || manager_.IsActive(job_id)) {
+ApiStatus ReconstructionService::DeleteJob(const Caller& caller, const std::string& job_id) {
+  return Audited(caller, "job.delete", job_id, DeleteJobUnaudited(caller, job_id));
+}
+
+ApiStatus ReconstructionService::DeleteJobUnaudited(const Caller& caller, const std::string& job_id) {
+  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, OwnedJob(caller, job_id));
+  // A job in a terminal state is done with its record and artifacts even while
+  // its slot is still winding down (it only logs after the last write).
+  if (job.state == JobState::kQueued || job.state == JobState::kRunning ||
+      (!IsTerminal(job.state) && manager_.IsActive(job_id))) {
     return MakeApiError(ApiCode::kFailedPrecondition,
                         "job " + job_id + " is " + std::string(JobStateName(job.state)) + "; cancel it first");
   }
@@ -231,17 +360,88 @@ ApiStatus ReconstructionService::DeleteJob(const std::string& job_id) {
   return {};
 }
 
-ApiStatus ReconstructionService::AdjustFragment(const std::string& job_id, const std::string& fragment_id) {
-  FRACRECON_API_RETURN_IF_ERROR(store_.Get(job_id));
+ApiStatus ReconstructionService::AdjustFragment(const Caller& caller, const std::string& job_id,
+                                                const std::string& fragment_id) {
+  FRACRECON_API_RETURN_IF_ERROR(Audited(caller, "job.adjust", job_id, OwnedJob(caller, job_id)));
   return MakeApiError(ApiCode::kUnimplemented,
                       "AdjustFragment(" + fragment_id +
                           "): re-solving from global alignment needs the engine's solve stage in the pipeline, "
                           "which this version does not have");
 }
 
-ApiResult<JobEvent> ReconstructionService::WatchSnapshot(const std::string& job_id) {
-  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, store_.Get(job_id));
+ApiResult<SeriesRecord> ReconstructionService::ImportReceived(const Caller& caller, const std::string& job_id,
+                                                              SeriesRole role,
+                                                              const std::string& series_uid) {
+  std::vector<std::filesystem::path> files;
+  FRACRECON_API_RETURN_IF_ERROR(received_->Find(series_uid, NowMs(), &files));
+  {
+    auto session = BeginUpload(caller);
+    for (const std::filesystem::path& file : files) {
+      std::ifstream in(file, std::ios::binary);
+      const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+      if (!in.good() && !in.eof()) {
+        return MakeApiError(ApiCode::kInternal,
+                            "received series " + series_uid + ": cannot read an instance");
+      }
+      // File names are SOP Instance UIDs + ".dcm": valid upload names.
+      FRACRECON_API_RETURN_IF_ERROR(session->Write({.job_id = job_id,
+                                                    .role = role,
+                                                    .file_name = file.filename().string(),
+                                                    .offset = 0,
+                                                    .data = data,
+                                                    .finish_file = true,
+                                                    .sha256 = Sha256Hex(data)}));
+    }
+  }
+  return CommitSeries(caller, job_id, role);
+}
+
+ApiResult<std::vector<ReceivedSeries>> ReconstructionService::ListReceivedSeries(const Caller& caller,
+                                                                                 bool complete_only) {
+  auto listed = [&]() -> ApiResult<std::vector<ReceivedSeries>> {
+    if (received_ == nullptr) {
+      return MakeApiError(ApiCode::kFailedPrecondition, "this server has no DICOM receiver (--dicom-port)");
+    }
+    FRACRECON_API_ASSIGN_OR_RETURN(std::vector<ReceivedSeries> all, received_->List(NowMs()));
+    if (complete_only) std::erase_if(all, [](const ReceivedSeries& s) { return !s.complete; });
+    return all;
+  }();
+  return Audited(caller, "received.list", "", std::move(listed));
+}
+
+ApiResult<JobEvent> ReconstructionService::WatchSnapshot(const Caller& caller, const std::string& job_id) {
+  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job,
+                                 Audited(caller, "job.watch", job_id, OwnedJob(caller, job_id)));
   return manager_.Snapshot(job);
+}
+
+ApiResult<int> ReconstructionService::DeleteExpired(int64_t now_ms, std::chrono::milliseconds max_age) {
+  const Caller retention{.name = "retention", .admin = true, .peer = {}};
+  const int64_t cutoff = now_ms - max_age.count();
+  std::vector<std::string> expired;
+  ListQuery query{.states = {JobState::kSucceeded, JobState::kFailed, JobState::kCancelled},
+                  .owner = std::nullopt,
+                  .page_size = 1000,
+                  .page_token = ""};
+  while (true) {
+    FRACRECON_API_ASSIGN_OR_RETURN(ListPage page, store_.List(query));
+    for (const JobRecord& job : page.jobs) {
+      if (job.update_ms < cutoff) expired.push_back(job.id);
+    }
+    if (page.next_page_token.empty()) break;
+    query.page_token = page.next_page_token;
+  }
+  int deleted = 0;
+  for (const std::string& id : expired) {
+    const ApiStatus status = DeleteJob(retention, id);
+    if (status.ok()) {
+      ++deleted;
+    } else {
+      spdlog::warn("job_id={} retention: {}", id, status.error().message);
+    }
+  }
+  if (deleted > 0) spdlog::info("retention deleted {} jobs finished before {} ms", deleted, cutoff);
+  return deleted;
 }
 
 void ReconstructionService::UpdateStateGauges() {

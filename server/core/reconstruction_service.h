@@ -13,10 +13,13 @@
 
 #include "server/core/api_error.h"
 #include "server/core/artifact_store.h"
+#include "server/core/audit_log.h"
+#include "server/core/caller.h"
 #include "server/core/job.h"
 #include "server/core/job_manager.h"
 #include "server/core/job_store.h"
 #include "server/core/metrics.h"
+#include "server/core/received_series_store.h"
 
 namespace fracrecon::server {
 
@@ -24,6 +27,9 @@ struct CreateJobInput {
   std::string request_id = {};
   std::string display_name = {};
   JobParameters parameters = {};
+  // Received series (DICOM C-STORE) to copy in and commit instead of uploads.
+  std::string fractured_series_instance_uid = {};
+  std::string intact_series_instance_uid = {};
 };
 
 struct UploadChunk {
@@ -41,6 +47,9 @@ struct UploadChunk {
 // the stored part as the resume point.
 class UploadSession {
  public:
+  ~UploadSession();  // records the stream in the audit log
+  UploadSession(const UploadSession&) = delete;
+  UploadSession& operator=(const UploadSession&) = delete;
   ApiStatus Write(const UploadChunk& chunk);
   // Files completed (verified, stored) by this session.
   const std::vector<UploadFileState>& completed() const { return completed_; }
@@ -48,13 +57,17 @@ class UploadSession {
 
  private:
   friend class ReconstructionService;
-  explicit UploadSession(class ReconstructionService& service) : service_(service) {}
+  ApiStatus WriteUnaudited(const UploadChunk& chunk);
+  UploadSession(class ReconstructionService& service, Caller caller)
+      : service_(service), caller_(std::move(caller)) {}
   ReconstructionService& service_;
+  Caller caller_;
   std::string job_id_, file_name_;
   SeriesRole role_ = SeriesRole::kFractured;
   std::unique_ptr<UploadWriter> writer_;
   std::vector<UploadFileState> completed_ = {};
   int64_t bytes_received_ = 0;
+  ApiCode last_error_ = ApiCode::kOk;
 };
 
 struct JobResultInfo {
@@ -64,42 +77,83 @@ struct JobResultInfo {
   std::string result_json = {};  // result.json when present (analyze stage), else empty
 };
 
+// Every operation takes the authenticated caller: a job belongs to the caller
+// that created it, and any other caller (not admin) is answered NOT_FOUND, the
+// same as for a job that does not exist, so ids of others' jobs leak nothing.
+// Each operation on a job is recorded in the audit log when one is given.
 class ReconstructionService {
  public:
-  ReconstructionService(JobStore& store, ArtifactStore& artifacts, JobManager& manager, Metrics& metrics);
+  ReconstructionService(JobStore& store, ArtifactStore& artifacts, JobManager& manager, Metrics& metrics,
+                        AuditLog* audit = nullptr, ReceivedSeriesStore* received = nullptr);
 
-  ApiResult<CreateOutcome> CreateJob(const CreateJobInput& input);
-  std::unique_ptr<UploadSession> BeginUpload() { return std::unique_ptr<UploadSession>(new UploadSession(*this)); }
-  ApiResult<UploadFileState> QueryUpload(const std::string& job_id, SeriesRole role, const std::string& file_name);
-  ApiResult<SeriesRecord> CommitSeries(const std::string& job_id, SeriesRole role);
-  ApiResult<JobRecord> StartJob(const std::string& job_id);
-  ApiResult<JobRecord> GetJob(const std::string& job_id);
-  ApiResult<ListPage> ListJobs(const ListQuery& query);
-  ApiResult<JobRecord> CancelJob(const std::string& job_id);
-  ApiResult<JobResultInfo> GetResult(const std::string& job_id);
-  ApiResult<std::unique_ptr<ArtifactReader>> OpenArtifact(const std::string& job_id, const std::string& path);
-  ApiStatus DeleteJob(const std::string& job_id);
-  ApiStatus AdjustFragment(const std::string& job_id, const std::string& fragment_id);
+  ApiResult<CreateOutcome> CreateJob(const Caller& caller, const CreateJobInput& input);
+  std::unique_ptr<UploadSession> BeginUpload(const Caller& caller) {
+    return std::unique_ptr<UploadSession>(new UploadSession(*this, caller));
+  }
+  ApiResult<UploadFileState> QueryUpload(const Caller& caller, const std::string& job_id, SeriesRole role,
+                                         const std::string& file_name);
+  ApiResult<SeriesRecord> CommitSeries(const Caller& caller, const std::string& job_id, SeriesRole role);
+  ApiResult<JobRecord> StartJob(const Caller& caller, const std::string& job_id);
+  ApiResult<JobRecord> GetJob(const Caller& caller, const std::string& job_id);
+  // Lists the caller's jobs (an admin's: every owner's).
+  ApiResult<ListPage> ListJobs(const Caller& caller, ListQuery query);
+  ApiResult<JobRecord> CancelJob(const Caller& caller, const std::string& job_id);
+  ApiResult<JobResultInfo> GetResult(const Caller& caller, const std::string& job_id);
+  ApiResult<std::unique_ptr<ArtifactReader>> OpenArtifact(const Caller& caller, const std::string& job_id,
+                                                          const std::string& path);
+  ApiStatus DeleteJob(const Caller& caller, const std::string& job_id);
+  ApiStatus AdjustFragment(const Caller& caller, const std::string& job_id, const std::string& fragment_id);
+  // Series received over DICOM C-STORE (any authenticated caller: a PACS push
+  // has no owner); kFailedPrecondition when the receiver is not configured.
+  ApiResult<std::vector<ReceivedSeries>> ListReceivedSeries(const Caller& caller, bool complete_only);
 
   // Watching: the first batch is a snapshot; WaitEvents continues from it.
-  ApiResult<JobEvent> WatchSnapshot(const std::string& job_id);
+  ApiResult<JobEvent> WatchSnapshot(const Caller& caller, const std::string& job_id);
   EventBatch WaitEvents(const std::string& job_id, int64_t after_sequence, std::chrono::milliseconds timeout) {
     return manager_.WaitEvents(job_id, after_sequence, timeout);
   }
+
+  // Retention: deletes finished (succeeded, failed, cancelled) jobs whose last
+  // update is older than `max_age` at `now_ms`, with their artifacts; recorded
+  // in the audit log as principal "retention". Returns how many went.
+  ApiResult<int> DeleteExpired(int64_t now_ms, std::chrono::milliseconds max_age);
 
   Metrics& metrics() { return metrics_; }
   // Refreshes the jobs-by-state gauges (for /metrics).
   void UpdateStateGauges();
   void CountError(ApiCode code, std::string_view api);
+  // A refused authentication, for the audit log (the adapters call it).
+  void AuditRefused(const Caller& caller, std::string_view action);
 
  private:
   friend class UploadSession;
-  ApiStatus CheckUploadable(const std::string& job_id, SeriesRole role);
+  // The job when the caller may access it, else kNotFound.
+  ApiResult<JobRecord> OwnedJob(const Caller& caller, const std::string& job_id);
+  ApiStatus CheckUploadable(const Caller& caller, const std::string& job_id, SeriesRole role);
+  ApiResult<SeriesRecord> CommitSeriesUnaudited(const Caller& caller, const std::string& job_id,
+                                                SeriesRole role);
+  ApiResult<JobRecord> StartJobUnaudited(const Caller& caller, const std::string& job_id);
+  ApiResult<JobResultInfo> GetResultUnaudited(const Caller& caller, const std::string& job_id);
+  ApiStatus DeleteJobUnaudited(const Caller& caller, const std::string& job_id);
+  // Copies a complete received series into the job as `role` (verified like an
+  // upload) and commits it.
+  ApiResult<SeriesRecord> ImportReceived(const Caller& caller, const std::string& job_id, SeriesRole role,
+                                         const std::string& series_uid);
+  void Audit(const Caller& caller, std::string_view action, std::string_view job_id, const ApiStatus& status,
+             std::string_view detail = {});
+  // Records `result`'s outcome and passes it on.
+  template <typename R>
+  R Audited(const Caller& caller, std::string_view action, std::string_view job_id, R result) {
+    Audit(caller, action, job_id, result.ok() ? ApiStatus() : ApiStatus(result.error()));
+    return result;
+  }
 
   JobStore& store_;
   ArtifactStore& artifacts_;
   JobManager& manager_;
   Metrics& metrics_;
+  AuditLog* audit_;
+  ReceivedSeriesStore* received_;
 };
 
 // Job ids: "j-" + 24 random hex digits (std::random_device).

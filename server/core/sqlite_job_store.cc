@@ -63,6 +63,24 @@ constexpr const char* kMigrations[] = {
     "  record TEXT NOT NULL);"
     "CREATE INDEX jobs_by_state ON jobs(state, create_ms, id);"
     "CREATE INDEX jobs_by_time ON jobs(create_ms, id);",
+    // 2: jobs have an owner; request ids are unique per owner (a rebuild, since
+    // SQLite cannot drop the column's UNIQUE constraint). Older jobs get owner ''.
+    "CREATE TABLE jobs_v2 ("
+    "  id TEXT PRIMARY KEY,"
+    "  owner TEXT NOT NULL DEFAULT '',"
+    "  request_id TEXT,"
+    "  state TEXT NOT NULL,"
+    "  create_ms INTEGER NOT NULL,"
+    "  update_ms INTEGER NOT NULL,"
+    "  record TEXT NOT NULL,"
+    "  UNIQUE(owner, request_id));"
+    "INSERT INTO jobs_v2(id, owner, request_id, state, create_ms, update_ms, record)"
+    "  SELECT id, '', request_id, state, create_ms, update_ms, record FROM jobs;"
+    "DROP TABLE jobs;"
+    "ALTER TABLE jobs_v2 RENAME TO jobs;"
+    "CREATE INDEX jobs_by_state ON jobs(state, create_ms, id);"
+    "CREATE INDEX jobs_by_time ON jobs(create_ms, id);"
+    "CREATE INDEX jobs_by_owner ON jobs(owner, create_ms, id);",
 };
 static_assert(std::size(kMigrations) == SqliteJobStore::kSchemaVersion);
 
@@ -127,15 +145,17 @@ SqliteJobStore::~SqliteJobStore() { sqlite3_close(db_); }
 ApiResult<CreateOutcome> SqliteJobStore::Create(const JobRecord& job) {
   std::lock_guard lock(mutex_);
   if (!job.request_id.empty()) {
-    Statement find(db_, "SELECT id FROM jobs WHERE request_id = ?1;");
-    find.Bind(1, job.request_id);
+    Statement find(db_, "SELECT id FROM jobs WHERE owner = ?1 AND request_id = ?2;");
+    find.Bind(1, job.owner);
+    find.Bind(2, job.request_id);
     if (find.Step() == SQLITE_ROW) {
       FRACRECON_API_ASSIGN_OR_RETURN(JobRecord existing, GetLocked(find.Text(0)));
       return CreateOutcome{std::move(existing), false};
     }
   }
   Statement insert(db_,
-                   "INSERT INTO jobs(id, request_id, state, create_ms, update_ms, record) VALUES(?1,?2,?3,?4,?5,?6);");
+                   "INSERT INTO jobs(id, request_id, state, create_ms, update_ms, record, owner) "
+                   "VALUES(?1,?2,?3,?4,?5,?6,?7);");
   if (!insert.ok()) return SqlError(db_, "preparing insert");
   insert.Bind(1, job.id);
   insert.BindNullIfEmpty(2, job.request_id);
@@ -143,6 +163,7 @@ ApiResult<CreateOutcome> SqliteJobStore::Create(const JobRecord& job) {
   insert.Bind(4, job.create_ms);
   insert.Bind(5, job.update_ms);
   insert.Bind(6, JobToJson(job));
+  insert.Bind(7, job.owner);
   const int rc = insert.Step();
   if (rc == SQLITE_CONSTRAINT) return MakeApiError(ApiCode::kAlreadyExists, "job " + job.id + " already exists");
   if (rc != SQLITE_DONE) return SqlError(db_, "inserting job " + job.id);
@@ -187,9 +208,10 @@ ApiResult<ListPage> SqliteJobStore::List(const ListQuery& query) {
     return MakeApiError(ApiCode::kInvalidArgument, "page_token: not a token this server issued");
   }
   std::string sql = "SELECT record, create_ms, id FROM jobs WHERE (create_ms > ?1 OR (create_ms = ?1 AND id > ?2))";
+  if (query.owner) sql += " AND owner = ?4";
   if (!query.states.empty()) {
     sql += " AND state IN (";
-    for (size_t i = 0; i < query.states.size(); ++i) sql += (i ? ",?" : "?") + std::to_string(i + 4);
+    for (size_t i = 0; i < query.states.size(); ++i) sql += (i ? ",?" : "?") + std::to_string(i + 5);
     sql += ")";
   }
   sql += " ORDER BY create_ms, id LIMIT ?3;";
@@ -199,8 +221,9 @@ ApiResult<ListPage> SqliteJobStore::List(const ListQuery& query) {
   stmt.Bind(1, after_ms);
   stmt.Bind(2, after_id);
   stmt.Bind(3, int64_t{query.page_size} + 1);
+  if (query.owner) stmt.Bind(4, *query.owner);
   for (size_t i = 0; i < query.states.size(); ++i) {
-    stmt.Bind(static_cast<int>(i) + 4, std::string(JobStateName(query.states[i])));
+    stmt.Bind(static_cast<int>(i) + 5, std::string(JobStateName(query.states[i])));
   }
   ListPage page;
   std::string last_token;

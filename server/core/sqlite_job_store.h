@@ -16,7 +16,7 @@ namespace fracrecon::server {
 
 class SqliteJobStore final : public JobStore {
  public:
-  static constexpr int kSchemaVersion = 1;
+  static constexpr int kSchemaVersion = 2;
 
   // Opens or creates the database; migrates an older schema; refuses a newer one
   // (kFailedPrecondition) so an old binary never writes a newer database.

@@ -101,7 +101,15 @@ TEST_F(JobManagerTest, RunsStagesInOrderAndFailsAnUnimplementedStageByName) {
   ASSERT_EQ(artifacts->size(), 1u);
   EXPECT_EQ((*artifacts)[0].stage, "ingest");
   // The event log tells the same story, ending in the failed state.
-  const EventBatch events = manager.WaitEvents(id, 0, 0ms);
+  // The store is updated just before the event is published (both under the
+  // manager's lock, which this reader does not take): wait for the last event.
+  EventBatch events = manager.WaitEvents(id, 0, 0ms);
+  for (int i = 0; i < 100 && !events.ended; ++i) {
+    const int64_t after = events.events.empty() ? 0 : events.events.back().sequence;
+    const EventBatch more = manager.WaitEvents(id, after, 100ms);
+    events.events.insert(events.events.end(), more.events.begin(), more.events.end());
+    events.ended = more.ended;
+  }
   ASSERT_FALSE(events.events.empty());
   EXPECT_TRUE(events.ended);
   EXPECT_EQ(events.events.back().state, JobState::kFailed);
@@ -224,6 +232,48 @@ TEST_F(JobManagerTest, AThrowingStageFailsTheJobAsInternal) {
   EXPECT_EQ(job.state, JobState::kFailed);
   EXPECT_EQ(job.error.code, "INTERNAL");
   EXPECT_NE(job.error.message.find("boom"), std::string::npos);
+}
+
+// A job with a committed fractured series of n x n x n voxels.
+JobRecord WithSeries(JobRecord job, int n) {
+  job.SeriesFor(SeriesRole::kFractured) =
+      SeriesRecord{.role = SeriesRole::kFractured, .committed = true, .dimensions = {n, n, n}};
+  return job;
+}
+
+TEST_F(JobManagerTest, MemoryBudgetQueuesJobsThatDoNotFitAndRefusesOnesThatNeverWill) {
+  Gate gate;
+  // 100^3 voxels x 1 byte = 1e6 bytes per job; a budget of 1.5e6 fits one at a time.
+  JobManager manager(*store_, *artifacts_, {{"ingest", gate.Function(), ""}},
+                     {.max_concurrent_jobs = 2, .memory_budget_bytes = 1'500'000, .bytes_per_voxel = 1.0});
+  EXPECT_EQ(EstimateJobMemory(WithSeries(JobRecord{}, 100), 1.0), 1'000'000);
+  ASSERT_TRUE(manager.Start().ok());
+  for (const char* id : {"j-a", "j-b", "j-big"}) {
+    JobRecord job;
+    job.id = id;
+    job.stages = manager.InitialStages();
+    job.create_ms = job.update_ms = NowMs();
+    ASSERT_TRUE(store_->Create(WithSeries(job, std::string(id) == "j-big" ? 200 : 100)).ok());
+  }
+  // 8e6 bytes can never fit: refused, and the job stays created.
+  auto big = manager.Submit("j-big");
+  ASSERT_FALSE(big.ok());
+  EXPECT_EQ(big.error().code, ApiCode::kResourceExhausted);
+  EXPECT_NE(big.error().message.find("memory budget"), std::string::npos);
+  EXPECT_EQ(store_->Get("j-big")->state, JobState::kCreated);
+
+  ASSERT_TRUE(manager.Submit("j-a").ok());
+  WaitFor("j-a", [](const JobRecord& j) { return j.state == JobState::kRunning; });
+  ASSERT_TRUE(manager.Submit("j-b").ok());
+  // A slot is free, but j-b does not fit beside j-a: it waits, queued.
+  EXPECT_EQ(manager.memory_reserved(), 1'000'000);
+  EXPECT_EQ(store_->Get("j-b")->state, JobState::kQueued);
+  gate.open = true;
+  EXPECT_EQ(WaitFor("j-a", Ended).state, JobState::kSucceeded);
+  EXPECT_EQ(WaitFor("j-b", Ended).state, JobState::kSucceeded);
+  EXPECT_EQ(gate.runs, 2);
+  manager.Shutdown();  // joins the slots: every reservation is released
+  EXPECT_EQ(manager.memory_reserved(), 0);
 }
 
 }  // namespace

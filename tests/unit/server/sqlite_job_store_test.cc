@@ -134,5 +134,58 @@ TEST(SqliteJobStore, DeleteRemovesTheJob) {
   EXPECT_TRUE((*store)->Create(MakeJob("j-2", "r", 2))->created);
 }
 
+TEST(SqliteJobStore, RequestIdsAreScopedToTheOwnerAndListsFilterByOwner) {
+  testing::TempDir dir("store");
+  auto store = SqliteJobStore::Open(dir / "jobs.db");
+  ASSERT_TRUE(store.ok());
+  JobRecord alice = MakeJob("j-a", "same", 1);
+  alice.owner = "alice";
+  JobRecord bob = MakeJob("j-b", "same", 2);
+  bob.owner = "bob";
+  ASSERT_TRUE((*store)->Create(alice)->created);
+  // The same request id from another owner is a new job, not alice's.
+  auto created = (*store)->Create(bob);
+  ASSERT_TRUE(created.ok());
+  EXPECT_TRUE(created->created);
+  EXPECT_EQ(created->job.id, "j-b");
+  JobRecord alice_again = MakeJob("j-c", "same", 3);
+  alice_again.owner = "alice";
+  EXPECT_EQ((*store)->Create(alice_again)->job.id, "j-a");
+  EXPECT_EQ((*store)->Get("j-b")->owner, "bob");
+  auto bobs = (*store)->List({.states = {}, .owner = "bob", .page_size = 10, .page_token = ""});
+  ASSERT_TRUE(bobs.ok());
+  ASSERT_EQ(bobs->jobs.size(), 1u);
+  EXPECT_EQ(bobs->jobs[0].id, "j-b");
+  auto all = (*store)->List({.states = {}, .owner = std::nullopt, .page_size = 10, .page_token = ""});
+  EXPECT_EQ(all->jobs.size(), 2u);
+}
+
+TEST(SqliteJobStore, MigratesAVersionOneDatabaseKeepingItsJobs) {
+  testing::TempDir dir("store");
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open((dir / "jobs.db").c_str(), &db), SQLITE_OK);
+  // The schema of version 1 with one job in it.
+  const std::string record = JobToJson(MakeJob("j-old", "req-old", 5));
+  const std::string sql =
+      "CREATE TABLE jobs (id TEXT PRIMARY KEY, request_id TEXT UNIQUE, state TEXT NOT NULL,"
+      " create_ms INTEGER NOT NULL, update_ms INTEGER NOT NULL, record TEXT NOT NULL);"
+      "INSERT INTO jobs VALUES('j-old', 'req-old', 'created', 5, 5, '" +
+      record +
+      "');"
+      "PRAGMA user_version=1;";
+  ASSERT_EQ(sqlite3_exec(db, sql.c_str(), nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(db);
+  auto store = SqliteJobStore::Open(dir / "jobs.db");
+  ASSERT_TRUE(store.ok()) << store.error().message;
+  auto job = (*store)->Get("j-old");
+  ASSERT_TRUE(job.ok());
+  EXPECT_EQ(job->request_id, "req-old");
+  EXPECT_EQ(job->owner, "");
+  auto page = (*store)->List({.states = {}, .owner = "", .page_size = 10, .page_token = ""});
+  ASSERT_TRUE(page.ok());
+  EXPECT_EQ(page->jobs.size(), 1u);
+  EXPECT_TRUE((*store)->CheckIntegrity().ok());
+}
+
 }  // namespace
 }  // namespace fracrecon::server
