@@ -4,6 +4,9 @@
 //   bench_segment --ct CT [--truth LABELS.nii.gz]   one CT (DICOM dir or NIfTI)
 //   bench_segment --fracsegnet DIR                  the real fractured-pelvis crops
 //        (DIR = ../shared/data/fracsegnet-pelvic-fracture/DataSet/testData)
+//   bench_segment --seeds N [--first-seed S] [--size small|clinical]
+//        phantom cases generated in memory (seeds S..S+N-1, 3..12 fragments),
+//        scored against their truth labels and truth surfaces (issue 3 targets)
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -17,8 +20,11 @@
 #include <CLI/CLI.hpp>
 
 #include "engine/io/nifti_io.h"
+#include "engine/phantom/mesh_sdf.h"
+#include "engine/phantom/phantom.h"
 #include "engine/pipeline/ct_input.h"
 #include "engine/pipeline/segment_stage.h"
+#include "engine/solve/kd_tree.h"
 
 namespace {
 
@@ -67,6 +73,194 @@ std::vector<FragmentScore> ScoreAgainst(const LabelVolume& predicted, const Labe
 }
 
 pipeline::SegmentStageOptions g_options;
+bool g_verbose = false;
+
+// Mean distance from the vertices of `from` to the surface of `to` (exact
+// point-triangle distance over the triangles incident to the vertices of
+// `to` near the query).
+class SurfaceDistance {
+ public:
+  explicit SurfaceDistance(const Mesh& to) : to_(to), tree_(to.vertices) {
+    incident_.resize(static_cast<size_t>(to.VertexCount()));
+    for (int f = 0; f < to.TriangleCount(); ++f)
+      for (int c = 0; c < 3; ++c) incident_[static_cast<size_t>(to.triangles(f, c))].push_back(f);
+    for (int f = 0; f < to.TriangleCount(); ++f)
+      for (int c = 0; c < 3; ++c)
+        max_edge_ = std::max(max_edge_, (to.vertices.row(to.triangles(f, c)) - to.vertices.row(to.triangles(f, (c + 1) % 3))).norm());
+  }
+  double Distance(const Eigen::Vector3d& p) const {
+    const auto [nearest, d2] = tree_.Nearest(p);
+    if (nearest < 0) return 0;
+    tree_.Radius(p, std::sqrt(d2) + max_edge_, hits_);
+    double best = std::sqrt(d2);
+    for (const auto& [v, unused] : hits_) {
+      for (int f : incident_[v]) {
+        const Eigen::Vector3d a = to_.vertices.row(to_.triangles(f, 0)).transpose();
+        const Eigen::Vector3d b = to_.vertices.row(to_.triangles(f, 1)).transpose();
+        const Eigen::Vector3d c = to_.vertices.row(to_.triangles(f, 2)).transpose();
+        best = std::min(best, (phantom::ClosestPointOnTriangle(p, a, b, c) - p).norm());
+      }
+    }
+    return best;
+  }
+  double Mean(const Mesh& from) const {
+    double sum = 0;
+    for (int v = 0; v < from.VertexCount(); ++v) sum += Distance(from.vertices.row(v).transpose());
+    return from.VertexCount() > 0 ? sum / from.VertexCount() : 0.0;
+  }
+
+ private:
+  const Mesh& to_;
+  solve::KdTree tree_;
+  std::vector<std::vector<int>> incident_;
+  double max_edge_ = 0;
+  mutable std::vector<std::pair<uint32_t, double>> hits_;
+};
+
+// Totals over the phantom seeds (issue 3 targets).
+struct SeedTotals {
+  int cases = 0, count_right = 0, bone_merges = 0;
+  int fragments = 0, fragments_dice_ok = 0, fragments_volume_ok = 0, fragments_distance_ok = 0, fragments_found = 0;
+  double dice_sum = 0;
+  std::map<std::string, double> step_s;
+};
+
+// Fragment count for 3..12 over consecutive seeds.
+int FragmentsForSeed(uint64_t seed) { return 3 + static_cast<int>((seed * 7) % 10); }
+
+int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, SeedTotals& totals) {
+  const int k = FragmentsForSeed(seed);
+  const auto t0 = std::chrono::steady_clock::now();
+  phantom::PhantomOptions options;
+  options.seed = seed;
+  options.fragments = k;
+  options.size = size;
+  auto c = phantom::GeneratePhantom(options);
+  if (!c.ok()) {
+    std::fprintf(stderr, "seed %llu: %s\n", static_cast<unsigned long long>(seed), c.error().ToString().c_str());
+    return 1;
+  }
+  const double gen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const auto& g = c->fractured_ct.geometry;
+  int touching = 0;
+  for (const auto& f : c->truth.fragments) touching += f.touching && !f.missing;
+  std::printf("\nseed %llu: %d fragments (%d touching), %d x %d x %d at %.2f x %.2f x %.2f mm (phantom %.1f s)\n",
+              static_cast<unsigned long long>(seed), k, touching, g.size.x(), g.size.y(), g.size.z(),
+              g.spacing_mm.x(), g.spacing_mm.y(), g.spacing_mm.z(), gen_s);
+  auto result = pipeline::RunSegmentStage(c->fractured_ct, g_options);
+  if (!result.ok()) {
+    std::fprintf(stderr, "seed %llu: %s\n", static_cast<unsigned long long>(seed), result.error().ToString().c_str());
+    return 1;
+  }
+  double total = 0;
+  std::string steps;
+  for (const auto& [name, s] : result->segmentation.timings_s) {
+    steps += " " + name + " " + std::to_string(s).substr(0, 5);
+    totals.step_s["segment." + name] += s;
+  }
+  for (const auto& [name, s] : result->timings_s) {
+    total += s;
+    totals.step_s[name] += s;
+  }
+  std::printf("  steps:%s; total %.2f s, peak RSS %.0f MiB; seeds %d merges %d gap voxels %lld\n", steps.c_str(), total,
+              PeakRssMiB(), result->segmentation.seeds, result->segmentation.merges,
+              static_cast<long long>(result->segmentation.gap_voxels));
+
+  // Voxel overlaps between truth and predicted labels.
+  const LabelVolume& truth = c->fractured_labels;
+  const LabelVolume& predicted = result->segmentation.labels;
+  std::map<int, int64_t> truth_count, predicted_count;
+  std::map<std::pair<int, int>, int64_t> overlap;
+  for (size_t i = 0; i < truth.voxels.size(); ++i) {
+    const int t = truth.voxels[i], p = predicted.voxels[i];
+    if (t) ++truth_count[t];
+    if (p) ++predicted_count[p];
+    if (t && p) ++overlap[{t, p}];
+  }
+  const double voxel_mm3 = g.spacing_mm.prod();
+  auto dice_of = [&](int t, int p) {
+    const auto it = overlap.find({t, p});
+    return it == overlap.end() ? 0.0 : 2.0 * it->second / static_cast<double>(truth_count[t] + predicted_count[p]);
+  };
+  auto best_of = [&](int t) {
+    int best = 0;
+    double best_dice = 0;
+    for (const auto& [p, n] : predicted_count) {
+      const double d = dice_of(t, p);
+      if (d > best_dice) best_dice = d, best = p;
+    }
+    return best;
+  };
+  auto region_of = [&](int p) -> const pipeline::RegionSurface* {
+    for (const auto& r : result->regions)
+      if (r.region.label == p) return &r;
+    return nullptr;
+  };
+  int truth_tibial = 0, predicted_tibial = 0;
+  for (const auto& r : result->regions) predicted_tibial += r.region.bone == segment::Bone::kTibia;
+  const double half_voxel = 0.5 * g.spacing_mm.minCoeff();
+  for (size_t f = 0; f < c->truth.fragments.size(); ++f) {
+    const auto& tf = c->truth.fragments[f];
+    if (tf.missing || tf.label == 0 || truth_count[tf.label] == 0) continue;
+    ++truth_tibial;
+    const int p = best_of(tf.label);
+    const double dice = p ? dice_of(tf.label, p) : 0.0;
+    const double truth_mm3 = static_cast<double>(truth_count[tf.label]) * voxel_mm3;
+    const double volume_error = p ? (static_cast<double>(predicted_count[p]) / truth_count[tf.label] - 1.0) : -1.0;
+    double distance = -1;
+    const pipeline::RegionSurface* region = p ? region_of(p) : nullptr;
+    if (region && region->surface.mesh.VertexCount() > 0) {
+      const SurfaceDistance to_truth(c->fragments[f].fractured), to_predicted(region->surface.mesh);
+      distance = 0.5 * (to_truth.Mean(region->surface.mesh) + to_predicted.Mean(c->fragments[f].fractured));
+    }
+    const bool scored = truth_mm3 >= min_mm3;
+    std::printf("  %-3s %8.0f mm3%s -> %-3s Dice %.3f  volume %+6.1f %%  surface %.3f mm%s\n", tf.id.c_str(), truth_mm3,
+                tf.touching ? " touching" : "         ", region ? region->id.c_str() : "-", dice, 100 * volume_error,
+                distance, scored ? "" : "  (below the scored size)");
+    if (!scored) continue;
+    ++totals.fragments;
+    totals.dice_sum += dice;
+    totals.fragments_found += p != 0 && dice > 0.5;
+    totals.fragments_dice_ok += dice >= 0.95;
+    totals.fragments_volume_ok += std::abs(volume_error) <= 0.03;
+    totals.fragments_distance_ok += distance >= 0 && distance <= half_voxel;
+  }
+  // Fibula and talus: merged when the predicted region holding most of the
+  // bone is tibial or also holds 10 % of a tibial fragment.
+  int merges = 0;
+  for (const auto& bone : c->truth.other_bones) {
+    const int p = best_of(bone.label);
+    const pipeline::RegionSurface* region = p ? region_of(p) : nullptr;
+    bool merged = region && region->region.bone == segment::Bone::kTibia;
+    for (const auto& tf : c->truth.fragments) {
+      if (tf.label == 0 || truth_count[tf.label] == 0 || !p) continue;
+      const auto it = overlap.find({tf.label, p});
+      if (it != overlap.end() && it->second > 0.1 * truth_count[tf.label]) merged = true;
+    }
+    merges += merged;
+    std::printf("  %-6s -> %-3s Dice %.3f%s\n", bone.name.c_str(), region ? region->id.c_str() : "-", p ? dice_of(bone.label, p) : 0.0,
+                merged ? "  MERGED with tibia" : "");
+  }
+  if (g_verbose) {
+    const auto& lv = result->segmentation.levels;
+    std::printf("  levels soft %.0f (sigma %.0f) bone %.0f cortical %.0f HU\n", lv.soft_tissue_hu, lv.soft_tissue_sigma_hu,
+                lv.bone_threshold_hu, lv.cortical_threshold_hu);
+    for (const auto& r : result->regions) {
+      std::printf("  %-3s %-6s %8.0f mm3 holds truth:", r.id.c_str(), std::string(segment::BoneName(r.region.bone)).c_str(),
+                  r.region.volume_mm3);
+      for (const auto& [key, both] : overlap)
+        if (key.second == r.region.label && both * 20 > predicted_count[key.second]) std::printf(" %d:%lld", key.first, static_cast<long long>(both));
+      std::printf("\n");
+    }
+  }
+  const bool count_right = predicted_tibial == truth_tibial;
+  std::printf("  count: %d tibial fragments found, %d true: %s; fibula/talus merges %d\n", predicted_tibial, truth_tibial,
+              count_right ? "right" : "WRONG", merges);
+  ++totals.cases;
+  totals.count_right += count_right;
+  totals.bone_merges += merges;
+  return 0;
+}
 
 int RunOne(const std::string& ct_path, const std::string& truth_path, double min_mm3, std::vector<double>& dices) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -124,6 +318,21 @@ int main(int argc, char** argv) {
   app.add_option("--merge-density", g_options.segment.merge_density_fraction, "SegmentOptions::merge_density_fraction");
   app.add_option("--merge-ratio", g_options.segment.merge_contact_ratio, "SegmentOptions::merge_contact_ratio");
   app.add_option("--sensitivity", g_options.segment.sensitivity, "SegmentOptions::sensitivity");
+  int seeds = 0;
+  uint64_t first_seed = 1;
+  std::string size = "small";
+  double phantom_min_mm3 = 200.0;
+  app.add_option("--seeds", seeds, "phantom mode: this many seeds");
+  app.add_option("--first-seed", first_seed, "phantom mode: the first seed");
+  app.add_option("--size", size, "phantom mode: small or clinical")->check(CLI::IsMember({"small", "clinical"}));
+  app.add_option("--phantom-min-mm3", phantom_min_mm3, "phantom mode: score fragments at least this large");
+  app.add_option("--boundary-passes", g_options.segment.boundary_passes, "SegmentOptions::boundary_passes");
+  app.add_option("--core-depth", g_options.segment.core_depth_mm, "SegmentOptions::core_depth_mm (0 = off)");
+  app.add_option("--merge-gap-share", g_options.segment.merge_max_gap_share, "SegmentOptions::merge_max_gap_share");
+  app.add_option("--gap-fraction", g_options.segment.gaps.contrast_fraction, "GapOptions::contrast_fraction");
+  app.add_option("--gap-min-hu", g_options.segment.gaps.min_contrast_hu, "GapOptions::min_contrast_hu");
+  app.add_flag("--verbose", g_verbose, "phantom mode: print levels and what each region holds");
+  app.add_flag("!--no-gaps", g_options.segment.split_at_gaps, "SegmentOptions::split_at_gaps off");
   std::vector<std::string> only;
   app.add_option("--only", only, "with --fracsegnet: only these crops, e.g. 002_LI");
   CLI11_PARSE(app, argc, argv);
@@ -143,6 +352,22 @@ int main(int argc, char** argv) {
         rc |= RunOne(stem + ".nii.gz", stem + "_mask.nii.gz", min_mm3, dices);
       }
     }
+  }
+  if (seeds > 0) {
+    SeedTotals totals;
+    const auto psize = size == "clinical" ? phantom::PhantomSize::kClinical : phantom::PhantomSize::kSmall;
+    for (uint64_t seed = first_seed; seed < first_seed + static_cast<uint64_t>(seeds); ++seed)
+      rc |= RunPhantomSeed(seed, psize, phantom_min_mm3, totals);
+    std::printf("\nphantom %s, seeds %llu..%llu: count right %d / %d; fibula/talus merges %d\n", size.c_str(),
+                static_cast<unsigned long long>(first_seed), static_cast<unsigned long long>(first_seed + seeds - 1),
+                totals.count_right, totals.cases, totals.bone_merges);
+    std::printf("fragments >= %.0f mm3: %d; found %d; Dice >= 0.95: %d; volume error <= 3 %%: %d; surface <= half voxel: %d; mean Dice %.3f\n",
+                phantom_min_mm3, totals.fragments, totals.fragments_found, totals.fragments_dice_ok,
+                totals.fragments_volume_ok, totals.fragments_distance_ok,
+                totals.fragments > 0 ? totals.dice_sum / totals.fragments : 0.0);
+    std::printf("mean step times:");
+    for (const auto& [name, s] : totals.step_s) std::printf(" %s %.2f s", name.c_str(), s / std::max(totals.cases, 1));
+    std::printf("; peak RSS %.0f MiB\n", PeakRssMiB());
   }
   if (!dices.empty()) {
     double mean = 0;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <map>
 #include <numeric>
+#include <optional>
 #include <queue>
 #include <sstream>
 
@@ -80,9 +81,10 @@ struct QueueItem {
 // the same thing: a voxel joins the label that surrounds it).
 class Grower {
  public:
-  Grower(const FloatVolume& smoothed, const Mask& candidates, const Mask& holes, const ScanLevels& levels,
-         const SegmentOptions& options, LabelVolume& labels)
-      : smoothed_(smoothed), candidates_(candidates), holes_(holes), labels_(labels), options_(options) {
+  Grower(const FloatVolume& smoothed, const Mask& candidates, const Mask& holes, const Mask& gaps,
+         const FloatVolume* depth, const ScanLevels& levels, const SegmentOptions& options, LabelVolume& labels)
+      : smoothed_(smoothed), candidates_(candidates), holes_(holes), gaps_(gaps), depth_(depth), labels_(labels),
+        options_(options) {
     width_hu_ = std::max(levels.soft_tissue_sigma_hu, 15.0);
     threshold_hu_ = levels.bone_threshold_hu;
     const Eigen::Vector3i n = labels.geometry.size;
@@ -113,7 +115,14 @@ class Grower {
   float Likelihood(int64_t index) const {
     if (holes_.voxels[static_cast<size_t>(index)]) return 0.3f;  // enclosed cavity: bone interior
     const double z = (smoothed_.voxels[static_cast<size_t>(index)] - threshold_hu_) / width_hu_;
-    return static_cast<float>(1.0 / (1.0 + std::exp(-z)));
+    double p = 1.0 / (1.0 + std::exp(-z));
+    // A fracture gap is bright only through blur: fronts meet there.
+    if (gaps_.voxels[static_cast<size_t>(index)]) p *= options_.gap_likelihood_factor;
+    // Near the surface, slower: fronts from two cores meet at the neck between them.
+    if (depth_ != nullptr) {
+      p *= std::clamp(static_cast<double>(depth_->voxels[static_cast<size_t>(index)]) / options_.core_depth_mm, 0.05, 1.0);
+    }
+    return static_cast<float>(p);
   }
 
   void PushNeighbours(int64_t index) {
@@ -151,6 +160,8 @@ class Grower {
   const FloatVolume& smoothed_;
   const Mask& candidates_;
   const Mask& holes_;
+  const Mask& gaps_;
+  const FloatVolume* depth_;  // depth inside bone (mm), or null
   LabelVolume& labels_;
   const SegmentOptions& options_;
   double width_hu_ = 20, threshold_hu_ = 200;
@@ -161,20 +172,24 @@ class Grower {
 
 struct Contact {
   int64_t faces = 0;
+  int64_t gap_faces = 0;  // faces with a fracture-gap voxel on either side
   double hu_sum = 0;
+  float max_depth_mm = 0;  // deepest face (the shallower side's depth)
 };
 
 // Merges adjacent regions whose contact is both dense and wide (the same
 // fragment meeting itself through cancellous bone); thin or low-density
 // contacts are where touching fragments meet, and stay as boundaries.
-int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const ScanLevels& levels,
-                 const SegmentOptions& options, int label_count) {
+int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& holes, const Mask& gaps, const FloatVolume* depth,
+                 const ScanLevels& levels, const SegmentOptions& options, int label_count) {
   const Eigen::Vector3i n = labels.geometry.size;
   std::map<std::pair<int, int>, Contact> contacts;
   std::vector<int64_t> volume(static_cast<size_t>(label_count) + 1, 0);
   // Each region's own cancellous level: mean smoothed HU of its non-cortical voxels.
   std::vector<double> interior_sum(static_cast<size_t>(label_count) + 1, 0.0);
   std::vector<int64_t> interior_count(static_cast<size_t>(label_count) + 1, 0);
+  std::vector<float> max_depth(static_cast<size_t>(label_count) + 1, 0.0f);
+  const float kDenseHu = static_cast<float>(levels.cortical_threshold_hu);
   const int64_t strides[3] = {1, n.x(), int64_t{n.x()} * n.y()};
   for (int k = 0; k < n.z(); ++k)
     for (int j = 0; j < n.y(); ++j)
@@ -183,6 +198,9 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const ScanLev
         const int a = labels.voxels[static_cast<size_t>(p)];
         if (!a) continue;
         ++volume[static_cast<size_t>(a)];
+        if (depth != nullptr) {
+          max_depth[static_cast<size_t>(a)] = std::max(max_depth[static_cast<size_t>(a)], depth->voxels[static_cast<size_t>(p)]);
+        }
         const float hu = smoothed.voxels[static_cast<size_t>(p)];
         if (hu < levels.cortical_threshold_hu && hu >= levels.bone_threshold_hu) {
           interior_sum[static_cast<size_t>(a)] += hu;
@@ -195,8 +213,18 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const ScanLev
           if (!b || b == a) continue;
           Contact& c = contacts[{std::min(a, b), std::max(a, b)}];
           ++c.faces;
-          c.hu_sum += 0.5 * (smoothed.voxels[static_cast<size_t>(p)] +
-                             smoothed.voxels[static_cast<size_t>(p + strides[axis])]);
+          c.gap_faces += gaps.voxels[static_cast<size_t>(p)] || gaps.voxels[static_cast<size_t>(p + strides[axis])];
+          if (depth != nullptr) {
+            c.max_depth_mm = std::max(c.max_depth_mm, std::min(depth->voxels[static_cast<size_t>(p)],
+                                                               depth->voxels[static_cast<size_t>(p + strides[axis])]));
+          }
+          // A cavity enclosed by bone (filled medullary canal) counts as
+          // dense: it is the bone's own interior, not a fracture.
+          const size_t q = static_cast<size_t>(p + strides[axis]);
+          const float hu_p = holes.voxels[static_cast<size_t>(p)] ? std::max(smoothed.voxels[static_cast<size_t>(p)], kDenseHu)
+                                                                 : smoothed.voxels[static_cast<size_t>(p)];
+          const float hu_q = holes.voxels[q] ? std::max(smoothed.voxels[q], kDenseHu) : smoothed.voxels[q];
+          c.hu_sum += 0.5 * (hu_p + hu_q);
         }
       }
   auto interior_hu = [&](int l) {
@@ -226,12 +254,18 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const ScanLev
     // voxels, so a contact through a fracture line sits near the bone threshold.
     const double dense_hu = levels.bone_threshold_hu +
         options.merge_density_fraction * (std::min(interior_hu(a), interior_hu(b)) - levels.bone_threshold_hu);
-    if (mean_hu < dense_hu || ratio < options.merge_contact_ratio) continue;
+    const bool thick_neck = depth != nullptr && options.neck_merge_fraction > 0 &&
+        contact.max_depth_mm >= options.neck_merge_fraction *
+                                    std::min(max_depth[static_cast<size_t>(a)], max_depth[static_cast<size_t>(b)]);
+    if (mean_hu < dense_hu || (ratio < options.merge_contact_ratio && !thick_neck)) continue;
+    // A contact along a fracture gap is a fracture, however dense the blur made it.
+    if (static_cast<double>(contact.gap_faces) > options.merge_max_gap_share * static_cast<double>(contact.faces)) continue;
     const int keep = std::min(a, b), drop = std::max(a, b);
     parent[static_cast<size_t>(drop)] = keep;
     volume[static_cast<size_t>(keep)] += volume[static_cast<size_t>(drop)];
     interior_sum[static_cast<size_t>(keep)] += interior_sum[static_cast<size_t>(drop)];
     interior_count[static_cast<size_t>(keep)] += interior_count[static_cast<size_t>(drop)];
+    max_depth[static_cast<size_t>(keep)] = std::max(max_depth[static_cast<size_t>(keep)], max_depth[static_cast<size_t>(drop)]);
     ++merges;
   }
   if (merges > 0) {
@@ -287,6 +321,7 @@ int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const S
 
 struct RegionStats {
   int64_t voxels = 0;
+  int64_t proximal_voxels = 0;  // in the three most proximal slices (set by the caller)
   Eigen::Vector3d index_sum = Eigen::Vector3d::Zero();
   Eigen::Vector3i lo = Eigen::Vector3i::Constant(1 << 30), hi = Eigen::Vector3i::Constant(-1);
 };
@@ -354,11 +389,57 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
     cortical.voxels[i] = smoothed.voxels[i] >= levels.cortical_threshold_hu;
   }
   FillSliceHoles(candidates, holes);
+  Mask gaps(ct.geometry, 0);
+  if (options.split_at_gaps) {
+    gaps = FindFractureGaps(smoothed, candidates, levels, options.gaps);
+    for (size_t i = 0; i < gaps.voxels.size(); ++i) {
+      if (gaps.voxels[i]) {
+        cortical.voxels[i] = 0;
+        ++result.gap_voxels;
+      }
+    }
+  }
   finish_step("classify");
   progress.Report(0.2, "seeds");
 
   const auto min_seed_voxels = static_cast<int64_t>(std::ceil(options.min_seed_mm3 / voxel_mm3));
   FRACRECON_ASSIGN_OR_RETURN(Components seeds, ConnectedComponents(cortical, false, min_seed_voxels));
+  std::optional<FloatVolume> depth;
+  if (options.core_depth_mm > 0) {
+    // Depth inside bone, fracture gaps counted as outside.
+    Mask bone(ct.geometry, 0);
+    for (size_t i = 0; i < bone.voxels.size(); ++i) bone.voxels[i] = candidates.voxels[i] && !gaps.voxels[i];
+    FRACRECON_ASSIGN_OR_RETURN(depth, SignedDistance(bone));
+    Mask core(ct.geometry, 0);
+    for (size_t i = 0; i < core.voxels.size(); ++i) {
+      depth->voxels[i] = std::max(0.0f, -depth->voxels[i]);
+      core.voxels[i] = depth->voxels[i] >= options.core_depth_mm;
+    }
+    const auto min_core_voxels = static_cast<int64_t>(std::ceil(options.min_core_mm3 / voxel_mm3));
+    FRACRECON_ASSIGN_OR_RETURN(Components cores, ConnectedComponents(core, false, min_core_voxels));
+    // Seeds: the cores, plus the cortical components lying in a piece of bone
+    // that holds no core (thin bone).
+    FRACRECON_ASSIGN_OR_RETURN(Components pieces, ConnectedComponents(bone, false, 1));
+    std::vector<uint8_t> piece_has_core(pieces.voxels.size() + 1, 0);
+    for (size_t i = 0; i < core.voxels.size(); ++i) {
+      if (cores.labels.voxels[i]) piece_has_core[pieces.labels.voxels[i]] = 1;
+    }
+    std::vector<uint8_t> has_core(seeds.voxels.size() + 1, 0);
+    for (size_t i = 0; i < core.voxels.size(); ++i) {
+      const uint16_t seed = seeds.labels.voxels[i];
+      if (seed && piece_has_core[pieces.labels.voxels[i]]) has_core[seed] = 1;
+    }
+    std::vector<uint16_t> extra(seeds.voxels.size() + 1, 0);
+    int next = static_cast<int>(cores.voxels.size());
+    for (size_t l = 1; l < has_core.size(); ++l) {
+      if (!has_core[l] && next < 65535) extra[l] = static_cast<uint16_t>(++next);
+    }
+    for (size_t i = 0; i < core.voxels.size(); ++i) {
+      if (!cores.labels.voxels[i]) cores.labels.voxels[i] = extra[seeds.labels.voxels[i]];
+    }
+    seeds.labels = std::move(cores.labels);
+    seeds.voxels.resize(static_cast<size_t>(next));
+  }
   result.seeds = static_cast<int>(seeds.voxels.size());
   if (result.seeds == 0) {
     return MakeError(ErrorCode::kInvalidArgument,
@@ -372,7 +453,7 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   int label_count = result.seeds;
   const auto max_region_voxels =
       options.max_region_mm3 > 0 ? static_cast<int64_t>(options.max_region_mm3 / voxel_mm3) : int64_t{0};
-  Grower(smoothed, candidates, holes, levels, options, labels).Run(label_count, max_region_voxels);
+  Grower(smoothed, candidates, holes, gaps, depth ? &*depth : nullptr, levels, options, labels).Run(label_count, max_region_voxels);
   // Bone that no cortical seed reached (e.g. a small cancellous fragment)
   // becomes regions of its own.
   Mask unreached(ct.geometry, 0);
@@ -390,7 +471,7 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
   progress.Report(0.7, "merging");
 
-  result.merges = MergeRegions(labels, smoothed, levels, options, label_count);
+  result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options, label_count);
   finish_step("merge");
   RefineBoundary(labels, smoothed, levels, options.boundary_passes);
   finish_step("refine");
@@ -421,10 +502,31 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
 
   int base = -1, fibula = -1, talus = -1;
   if (options.label_bones && !by_size.empty()) {
+    // Shafts: regions reaching the proximal end, thickest there first (the
+    // tibial shaft is about twice the fibula's width; a short base piece can
+    // hold less volume than the fibula).
+    {
+      const Eigen::Vector3i n = labels.geometry.size;
+      for (int s = 0; s < 3; ++s) {
+        const int slice = superior_is_high ? proximal_index - s : proximal_index + s;
+        if (slice < 0 || slice >= n[axis]) continue;
+        Eigen::Vector3i lo = Eigen::Vector3i::Zero(), hi = n;
+        lo[axis] = slice;
+        hi[axis] = slice + 1;
+        for (int k = lo.z(); k < hi.z(); ++k)
+          for (int j = lo.y(); j < hi.y(); ++j)
+            for (int i = lo.x(); i < hi.x(); ++i) {
+              const int l = labels.at(i, j, k);
+              if (l) ++stats[l].proximal_voxels;
+            }
+      }
+    }
     std::vector<int> shafts;
     for (int l : by_size) {
       if (touches_proximal(stats[l])) shafts.push_back(l);
     }
+    std::stable_sort(shafts.begin(), shafts.end(),
+                     [&](int a, int b) { return stats[a].proximal_voxels > stats[b].proximal_voxels; });
     if (!shafts.empty()) base = shafts[0];
     if (shafts.size() >= 2) fibula = shafts[1];
     if (base < 0) {

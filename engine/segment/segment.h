@@ -10,6 +10,7 @@
 #include "engine/core/progress.h"
 #include "engine/core/result.h"
 #include "engine/core/volume.h"
+#include "engine/segment/fracture_gaps.h"
 #include "engine/segment/scan_levels.h"
 
 namespace fracrecon::segment {
@@ -35,6 +36,29 @@ struct SegmentOptions {
   // low-density contacts and stay apart.
   double merge_density_fraction = 0.6;
   double merge_contact_ratio = 0.6;
+  // Fracture gaps (thin low-density sheets between brighter bone) cut the
+  // cortical seeds, slow the growing (their likelihood is scaled by
+  // gap_likelihood_factor, in (0, 1]) and veto a merge when more than
+  // merge_max_gap_share of the contact faces touch a gap voxel.
+  bool split_at_gaps = true;
+  GapOptions gaps;
+  double gap_likelihood_factor = 0.5;
+  double merge_max_gap_share = 0.5;
+  // Neck splitting: seeds are the cores of the bone (voxels deeper than
+  // core_depth_mm inside bone, fracture gaps counted as outside), so bones
+  // that touch through a contact narrower than 2 x core_depth_mm get one
+  // seed each; growing is slowed near the surface (priority x
+  // min(1, depth / core_depth_mm)) so fronts meet at the neck. Cortical seeds
+  // remain for thin bone without a core. 0 disables (cortical seeds only).
+  double core_depth_mm = 2.0;
+  double min_core_mm3 = 20.0;
+  // A dense, gap-free contact also merges when it is a thick neck: its
+  // deepest voxel is at least neck_merge_fraction of the shallower region's
+  // deepest voxel (a bone's own neck, e.g. the talar neck, is nearly as thick
+  // as the bone; a contact patch between touching fragments is thin). (0, 1];
+  // 0 = off. Off by default: on the phantom it merged touching fragments
+  // with broad contacts and did not rejoin the talar head (decision 0050).
+  double neck_merge_fraction = 0.0;
   // Weight of the neighbourhood term in the growing priority: 0 = pure
   // intensity watershed; 1 = probability x neighbour agreement.
   double neighbour_weight = 1.0;
@@ -67,6 +91,7 @@ struct SegmentResult {
   ScanLevels levels;
   int seeds = 0;           // cortical seeds before merging
   int merges = 0;          // region merges performed
+  int64_t gap_voxels = 0;  // fracture-gap voxels found (fracture_gaps.h)
   int dropped_specks = 0;
   std::vector<std::string> warnings;
   std::vector<std::pair<std::string, double>> timings_s;  // per step

@@ -1,0 +1,30 @@
+// Fracture gaps: thin sheets of lower density between brighter bone on both
+// sides (a crack between two fragments, the joint space between tibia and
+// talus, the syndesmosis between tibia and fibula). Blur lifts a gap of a
+// millimetre or less above the cortical threshold, so cortical shells of
+// touching bones connect through it; the gap still shows as a valley of the
+// smoothed HU across it.
+#pragma once
+
+#include "engine/segment/image_filters.h"
+#include "engine/segment/scan_levels.h"
+
+namespace fracrecon::segment {
+
+struct GapOptions {
+  // A voxel is a gap voxel when, along some of the 13 lattice directions, the
+  // smoothed HU at distance r (1..max_radius_voxels voxels) on BOTH sides
+  // exceeds its own by more than max(min_contrast_hu, contrast_fraction *
+  // (the darker side - soft tissue)); beyond r = 1 one of the two samples at
+  // r - 1 must already be brighter by a quarter of that contrast (see the .cc).
+  // Ranges: fraction (0, 1), radius 1..3.
+  double contrast_fraction = 0.25;
+  double min_contrast_hu = 120.0;
+  int max_radius_voxels = 2;
+};
+
+// 1 where `candidates` is set and the voxel is a gap voxel. Parallel (TBB) over slices.
+Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const ScanLevels& levels,
+                      const GapOptions& options = {});
+
+}  // namespace fracrecon::segment
