@@ -5,3 +5,14 @@ foreach(src ${BENCH_SOURCES})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE fracrecon_engine fracrecon_warnings TBB::tbb CLI11::CLI11)
 endforeach()
+
+# Google Benchmark micro-benchmarks of the hot kernels (Debian libbenchmark-dev);
+# skipped when the package is absent. bench/run drives the whole pipeline.
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  add_executable(micro_benchmarks micro_benchmarks.cc)
+  target_link_libraries(micro_benchmarks PRIVATE fracrecon_solve fracrecon_surface fracrecon_segment fracrecon_core
+    fracrecon_vtk fracrecon_warnings benchmark::benchmark)
+else()
+  message(STATUS "Google Benchmark not found (apt-get install libbenchmark-dev): micro_benchmarks not built")
+endif()
