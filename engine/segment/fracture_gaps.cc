@@ -28,23 +28,32 @@ Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const
   const float soft = static_cast<float>(levels.soft_tissue_hu);
   const float fraction = static_cast<float>(options.contrast_fraction);
   const float min_contrast = static_cast<float>(options.min_contrast_hu);
+  // Linear offsets of the directions; bounds are checked per axis on the
+  // integer index (the same samples as indexing by (i, j, k)).
+  const int64_t stride_y = n.x(), stride_z = int64_t{n.x()} * n.y();
+  std::array<int64_t, 13> offsets;
+  for (size_t d = 0; d < directions.size(); ++d) {
+    offsets[d] = directions[d].x() + stride_y * directions[d].y() + stride_z * directions[d].z();
+  }
+  const float* v = smoothed.voxels.data();
   tbb::parallel_for(tbb::blocked_range<int>(0, n.z()), [&](const tbb::blocked_range<int>& range) {
     for (int k = range.begin(); k < range.end(); ++k)
       for (int j = 0; j < n.y(); ++j)
         for (int i = 0; i < n.x(); ++i) {
           const int64_t p = smoothed.LinearIndex(i, j, k);
           if (!candidates.voxels[static_cast<size_t>(p)]) continue;
-          const float hu = smoothed.voxels[static_cast<size_t>(p)];
+          const float hu = v[p];
           bool gap = false;
-          auto inside = [&](const Eigen::Vector3i& a) { return (a.array() >= 0).all() && (a.array() < n.array()).all(); };
-          auto value = [&](const Eigen::Vector3i& a) { return smoothed.at(a.x(), a.y(), a.z()); };
-          const Eigen::Vector3i c(i, j, k);
-          for (const Eigen::Vector3i& d : directions) {
+          for (size_t d = 0; d < directions.size() && !gap; ++d) {
+            const int di = directions[d].x(), dj = directions[d].y(), dk = directions[d].z();
             float near_max = 0;  // brighter of the two samples at r - 1 (r > 1)
             for (int r = 1; r <= radius && !gap; ++r) {
-              const Eigen::Vector3i a = c + r * d, b = c - r * d;
-              if (!inside(a) || !inside(b)) break;
-              const float side = std::min(value(a), value(b));
+              // c + r d and c - r d both inside the grid.
+              if (i + r * di < 0 || i + r * di >= n.x() || i - r * di < 0 || i - r * di >= n.x()) break;
+              if (j + r * dj < 0 || j + r * dj >= n.y() || j - r * dj < 0 || j - r * dj >= n.y()) break;
+              if (k + r * dk < 0 || k + r * dk >= n.z() || k - r * dk < 0 || k - r * dk >= n.z()) break;
+              const float va = v[p + r * offsets[d]], vb = v[p - r * offsets[d]];
+              const float side = std::min(va, vb);
               const float contrast = side - hu;
               // Beyond one voxel the valley must already rise (by a quarter) on one side at
               // r - 1: a gap two voxels wide passes, but not the inner face
@@ -52,9 +61,8 @@ Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const
               // cortex at both ends over a flat interior.
               gap = contrast > min_contrast && contrast > fraction * (side - soft) &&
                     (r == 1 || near_max - hu > 0.25f * contrast);
-              near_max = std::max(value(a), value(b));
+              near_max = std::max(va, vb);
             }
-            if (gap) break;
           }
           gaps.voxels[static_cast<size_t>(p)] = gap;
         }

@@ -5,6 +5,10 @@
 #include <sstream>
 #include <vector>
 
+#include <tbb/blocked_range.h>
+#include <tbb/combinable.h>
+#include <tbb/parallel_for.h>
+
 namespace fracrecon::segment {
 namespace {
 
@@ -17,10 +21,21 @@ int BinOf(double hu) {
 }
 double HuOf(int bin) { return kLowHu + (bin + 0.5) * kBinHu; }
 
+// Counted in parallel (TBB) as integers, so the sum is exact and the same
+// whatever the split.
 std::vector<double> Histogram(const FloatVolume& v) {
-  std::vector<double> h(static_cast<size_t>((kHighHu - kLowHu) / kBinHu), 0.0);
-  for (float x : v.voxels) h[static_cast<size_t>(BinOf(x))] += 1.0;
-  return h;
+  const size_t bins = static_cast<size_t>((kHighHu - kLowHu) / kBinHu);
+  tbb::combinable<std::vector<int64_t>> partial([bins] { return std::vector<int64_t>(bins, 0); });
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, v.voxels.size(), size_t{1} << 16),
+                    [&](const tbb::blocked_range<size_t>& r) {
+                      std::vector<int64_t>& counts = partial.local();
+                      for (size_t i = r.begin(); i < r.end(); ++i) ++counts[static_cast<size_t>(BinOf(v.voxels[i]))];
+                    });
+  std::vector<int64_t> counts(bins, 0);
+  partial.combine_each([&](const std::vector<int64_t>& c) {
+    for (size_t b = 0; b < bins; ++b) counts[b] += c[b];
+  });
+  return std::vector<double>(counts.begin(), counts.end());
 }
 
 std::vector<double> BoxSmooth(const std::vector<double>& h, int half) {

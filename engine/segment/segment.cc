@@ -9,6 +9,9 @@
 #include <queue>
 #include <sstream>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "engine/segment/image_filters.h"
 
 namespace fracrecon::segment {
@@ -24,43 +27,127 @@ double Seconds(Clock::time_point since) {
 // reach through background: the medullary canal and other cavities enclosed
 // by bone in-plane. Hand-written: a 2D flood fill per slice is simpler and
 // faster than running ITK's fill-hole filter slice by slice.
+// Slices are independent: parallel (TBB) over k, each slice written by one task.
 void FillSliceHoles(Mask& mask, Mask& filled_from_hole) {
   const Eigen::Vector3i n = mask.geometry.size;
-  std::vector<uint8_t> reached(static_cast<size_t>(n.x()) * n.y());
-  std::vector<int> stack;
-  for (int k = 0; k < n.z(); ++k) {
-    std::fill(reached.begin(), reached.end(), 0);
-    auto at = [&](int i, int j) -> uint8_t& { return mask.at(i, j, k); };
-    auto push = [&](int i, int j) {
-      const size_t p = static_cast<size_t>(i + n.x() * j);
-      if (reached[p] || at(i, j)) return;
-      reached[p] = 1;
-      stack.push_back(static_cast<int>(p));
-    };
-    for (int i = 0; i < n.x(); ++i) {
-      push(i, 0);
-      push(i, n.y() - 1);
+  tbb::parallel_for(tbb::blocked_range<int>(0, n.z()), [&](const tbb::blocked_range<int>& range) {
+    std::vector<uint8_t> reached(static_cast<size_t>(n.x()) * n.y());
+    std::vector<int> stack;
+    for (int k = range.begin(); k < range.end(); ++k) {
+      std::fill(reached.begin(), reached.end(), 0);
+      auto at = [&](int i, int j) -> uint8_t& { return mask.at(i, j, k); };
+      auto push = [&](int i, int j) {
+        const size_t p = static_cast<size_t>(i + n.x() * j);
+        if (reached[p] || at(i, j)) return;
+        reached[p] = 1;
+        stack.push_back(static_cast<int>(p));
+      };
+      for (int i = 0; i < n.x(); ++i) {
+        push(i, 0);
+        push(i, n.y() - 1);
+      }
+      for (int j = 0; j < n.y(); ++j) {
+        push(0, j);
+        push(n.x() - 1, j);
+      }
+      while (!stack.empty()) {
+        const int p = stack.back();
+        stack.pop_back();
+        const int i = p % n.x(), j = p / n.x();
+        if (i > 0) push(i - 1, j);
+        if (i + 1 < n.x()) push(i + 1, j);
+        if (j > 0) push(i, j - 1);
+        if (j + 1 < n.y()) push(i, j + 1);
+      }
+      for (int j = 0; j < n.y(); ++j)
+        for (int i = 0; i < n.x(); ++i)
+          if (!at(i, j) && !reached[static_cast<size_t>(i + n.x() * j)]) {
+            at(i, j) = 1;
+            filled_from_hole.at(i, j, k) = 1;
+          }
     }
-    for (int j = 0; j < n.y(); ++j) {
-      push(0, j);
-      push(n.x() - 1, j);
-    }
-    while (!stack.empty()) {
-      const int p = stack.back();
-      stack.pop_back();
-      const int i = p % n.x(), j = p / n.x();
-      if (i > 0) push(i - 1, j);
-      if (i + 1 < n.x()) push(i + 1, j);
-      if (j > 0) push(i, j - 1);
-      if (j + 1 < n.y()) push(i, j + 1);
-    }
-    for (int j = 0; j < n.y(); ++j)
-      for (int i = 0; i < n.x(); ++i)
-        if (!at(i, j) && !reached[static_cast<size_t>(i + n.x() * j)]) {
-          at(i, j) = 1;
-          filled_from_hole.at(i, j, k) = 1;
+  });
+}
+
+// Runs f(begin, end) over [0, count) in parallel chunks (element-wise loops
+// whose iterations are independent).
+template <typename F>
+void ParallelVoxels(size_t count, F&& f) {
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, count, size_t{1} << 16),
+                    [&](const tbb::blocked_range<size_t>& r) { f(r.begin(), r.end()); });
+}
+
+// An index box [lo, hi) of a grid.
+struct Box {
+  Eigen::Vector3i lo = Eigen::Vector3i::Zero(), hi = Eigen::Vector3i::Zero();
+  Eigen::Vector3i size() const { return hi - lo; }
+};
+
+// The bounding box of the set voxels of `a` or `b`, grown by pad voxels and
+// clipped to the grid; an empty box (size 0) when none is set. Per-slice
+// extents in parallel, combined in slice order.
+Box BoundingBox(const Mask& a, const Mask& b, int pad) {
+  const Eigen::Vector3i n = a.geometry.size;
+  std::vector<Eigen::Vector2i> lo(static_cast<size_t>(n.z()), Eigen::Vector2i::Constant(1 << 30));
+  std::vector<Eigen::Vector2i> hi(static_cast<size_t>(n.z()), Eigen::Vector2i::Constant(-1));
+  tbb::parallel_for(tbb::blocked_range<int>(0, n.z()), [&](const tbb::blocked_range<int>& range) {
+    for (int k = range.begin(); k < range.end(); ++k) {
+      Eigen::Vector2i& l = lo[static_cast<size_t>(k)];
+      Eigen::Vector2i& h = hi[static_cast<size_t>(k)];
+      for (int j = 0; j < n.y(); ++j) {
+        const size_t row = static_cast<size_t>(a.LinearIndex(0, j, k));
+        for (int i = 0; i < n.x(); ++i) {
+          if (!a.voxels[row + static_cast<size_t>(i)] && !b.voxels[row + static_cast<size_t>(i)]) continue;
+          l = l.cwiseMin(Eigen::Vector2i(i, j));
+          h = h.cwiseMax(Eigen::Vector2i(i, j));
         }
+      }
+    }
+  });
+  Box box;
+  Eigen::Vector3i first = Eigen::Vector3i::Constant(1 << 30), last = Eigen::Vector3i::Constant(-1);
+  for (int k = 0; k < n.z(); ++k) {
+    if (hi[static_cast<size_t>(k)].x() < 0) continue;
+    first =
+        first.cwiseMin(Eigen::Vector3i(lo[static_cast<size_t>(k)].x(), lo[static_cast<size_t>(k)].y(), k));
+    last = last.cwiseMax(Eigen::Vector3i(hi[static_cast<size_t>(k)].x(), hi[static_cast<size_t>(k)].y(), k));
   }
+  if (last.x() < 0) return box;
+  box.lo = (first.array() - pad).max(0).matrix();
+  box.hi = (last.array() + 1 + pad).min(n.array()).matrix();
+  return box;
+}
+
+// The sub-grid of `grid` inside `box`, with the geometry of that sub-grid.
+template <typename T>
+VoxelGrid<T> Crop(const VoxelGrid<T>& grid, const Box& box) {
+  ImageGeometry geometry = grid.geometry;
+  geometry.size = box.size();
+  geometry.origin_mm = grid.geometry.IndexToWorld(box.lo.cast<double>());
+  VoxelGrid<T> out(geometry);
+  const Eigen::Vector3i s = box.size();
+  tbb::parallel_for(tbb::blocked_range<int>(0, s.z()), [&](const tbb::blocked_range<int>& range) {
+    for (int k = range.begin(); k < range.end(); ++k)
+      for (int j = 0; j < s.y(); ++j) {
+        const auto from = grid.voxels.begin() + grid.LinearIndex(box.lo.x(), box.lo.y() + j, box.lo.z() + k);
+        std::copy(from, from + s.x(), out.voxels.begin() + out.LinearIndex(0, j, k));
+      }
+  });
+  return out;
+}
+
+// Writes `crop` (from Crop(grid, box)) back into `grid` at `box`.
+template <typename T>
+void Paste(const VoxelGrid<T>& crop, const Box& box, VoxelGrid<T>& grid) {
+  const Eigen::Vector3i s = box.size();
+  tbb::parallel_for(tbb::blocked_range<int>(0, s.z()), [&](const tbb::blocked_range<int>& range) {
+    for (int k = range.begin(); k < range.end(); ++k)
+      for (int j = 0; j < s.y(); ++j) {
+        const auto from = crop.voxels.begin() + crop.LinearIndex(0, j, k);
+        std::copy(from, from + s.x(),
+                  grid.voxels.begin() + grid.LinearIndex(box.lo.x(), box.lo.y() + j, box.lo.z() + k));
+      }
+  });
 }
 
 struct QueueItem {
@@ -384,37 +471,67 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   const double candidate_hu = levels.bone_threshold_hu +
       (p_min <= 0 ? -1e9 : width * std::log(p_min / std::max(1e-9, 1.0 - p_min)));
   Mask candidates(ct.geometry, 0), cortical(ct.geometry, 0), holes(ct.geometry, 0);
-  for (size_t i = 0; i < smoothed.voxels.size(); ++i) {
-    candidates.voxels[i] = smoothed.voxels[i] >= candidate_hu;
-    cortical.voxels[i] = smoothed.voxels[i] >= levels.cortical_threshold_hu;
-  }
+  ParallelVoxels(smoothed.voxels.size(), [&](size_t begin, size_t end) {
+    for (size_t i = begin; i < end; ++i) {
+      candidates.voxels[i] = smoothed.voxels[i] >= candidate_hu;
+      cortical.voxels[i] = smoothed.voxels[i] >= levels.cortical_threshold_hu;
+    }
+  });
   FillSliceHoles(candidates, holes);
   Mask gaps(ct.geometry, 0);
   if (options.split_at_gaps) {
     gaps = FindFractureGaps(smoothed, candidates, levels, options.gaps);
-    for (size_t i = 0; i < gaps.voxels.size(); ++i) {
-      if (gaps.voxels[i]) {
-        cortical.voxels[i] = 0;
-        ++result.gap_voxels;
+    ParallelVoxels(gaps.voxels.size(), [&](size_t begin, size_t end) {
+      for (size_t i = begin; i < end; ++i) {
+        if (gaps.voxels[i]) cortical.voxels[i] = 0;
       }
-    }
+    });
+    result.gap_voxels = std::count(gaps.voxels.begin(), gaps.voxels.end(), uint8_t{1});
   }
   finish_step("classify");
   progress.Report(0.2, "seeds");
 
+  // Seeds, depth and the components below involve only bone (candidate or
+  // cortical voxels), so they are computed inside the bone's bounding box
+  // and pasted back: outside it every mask is empty, the depth is 0 and no
+  // label is set. The box keeps a 2-voxel margin of background so the
+  // distance map sees the same bone surface as on the whole grid.
+  const Box box = BoundingBox(candidates, cortical, 2);
+  if ((box.size().array() <= 0).any()) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "no cortical bone found (threshold " + std::to_string(levels.cortical_threshold_hu) + " HU)");
+  }
+  const Mask box_candidates = Crop(candidates, box);
   const auto min_seed_voxels = static_cast<int64_t>(std::ceil(options.min_seed_mm3 / voxel_mm3));
-  FRACRECON_ASSIGN_OR_RETURN(Components seeds, ConnectedComponents(cortical, false, min_seed_voxels));
+  FRACRECON_ASSIGN_OR_RETURN(Components seeds, ConnectedComponents(Crop(cortical, box), false, min_seed_voxels));
   std::optional<FloatVolume> depth;
   if (options.core_depth_mm > 0) {
-    // Depth inside bone, fracture gaps counted as outside.
-    Mask bone(ct.geometry, 0);
-    for (size_t i = 0; i < bone.voxels.size(); ++i) bone.voxels[i] = candidates.voxels[i] && !gaps.voxels[i];
-    FRACRECON_ASSIGN_OR_RETURN(depth, SignedDistance(bone));
-    Mask core(ct.geometry, 0);
-    for (size_t i = 0; i < core.voxels.size(); ++i) {
-      depth->voxels[i] = std::max(0.0f, -depth->voxels[i]);
-      core.voxels[i] = depth->voxels[i] >= options.core_depth_mm;
+    // Depth inside bone, fracture gaps counted as outside. ITK's Maurer map
+    // computes in float from indices relative to the image start, so its last
+    // bits depend on where the image starts: it runs on the box extended to
+    // index 0 ([0, box.hi)), which gives the same values as the whole grid.
+    const Box depth_box{Eigen::Vector3i::Zero(), box.hi};
+    const Mask depth_candidates = Crop(candidates, depth_box);
+    const Mask depth_gaps = Crop(gaps, depth_box);
+    Mask depth_bone(depth_candidates.geometry, 0);
+    ParallelVoxels(depth_bone.voxels.size(), [&](size_t begin, size_t end) {
+      for (size_t i = begin; i < end; ++i) depth_bone.voxels[i] = depth_candidates.voxels[i] && !depth_gaps.voxels[i];
+    });
+    FloatVolume box_depth;
+    {
+      FRACRECON_ASSIGN_OR_RETURN(FloatVolume depth_map, SignedDistance(depth_bone));
+      box_depth = Crop(depth_map, box);  // box is also an index box of depth_box's grid
     }
+    const Mask bone = Crop(depth_bone, box);
+    Mask core(bone.geometry, 0);
+    ParallelVoxels(core.voxels.size(), [&](size_t begin, size_t end) {
+      for (size_t i = begin; i < end; ++i) {
+        box_depth.voxels[i] = std::max(0.0f, -box_depth.voxels[i]);
+        core.voxels[i] = box_depth.voxels[i] >= options.core_depth_mm;
+      }
+    });
+    depth.emplace(ct.geometry, 0.0f);
+    Paste(box_depth, box, *depth);
     const auto min_core_voxels = static_cast<int64_t>(std::ceil(options.min_core_mm3 / voxel_mm3));
     FRACRECON_ASSIGN_OR_RETURN(Components cores, ConnectedComponents(core, false, min_core_voxels));
     // Seeds: the cores, plus the cortical components lying in a piece of bone
@@ -440,6 +557,11 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
     seeds.labels = std::move(cores.labels);
     seeds.voxels.resize(static_cast<size_t>(next));
   }
+  {
+    LabelVolume full(ct.geometry, 0);
+    Paste(seeds.labels, box, full);
+    seeds.labels = std::move(full);
+  }
   result.seeds = static_cast<int>(seeds.voxels.size());
   if (result.seeds == 0) {
     return MakeError(ErrorCode::kInvalidArgument,
@@ -456,16 +578,23 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   Grower(smoothed, candidates, holes, gaps, depth ? &*depth : nullptr, levels, options, labels).Run(label_count, max_region_voxels);
   // Bone that no cortical seed reached (e.g. a small cancellous fragment)
   // becomes regions of its own.
-  Mask unreached(ct.geometry, 0);
-  for (size_t i = 0; i < labels.voxels.size(); ++i) unreached.voxels[i] = candidates.voxels[i] && !labels.voxels[i];
+  // Candidates lie inside the box (see the seeds above).
+  LabelVolume box_labels = Crop(labels, box);
+  Mask unreached(box_labels.geometry, 0);
+  ParallelVoxels(unreached.voxels.size(), [&](size_t begin, size_t end) {
+    for (size_t i = begin; i < end; ++i) unreached.voxels[i] = box_candidates.voxels[i] && !box_labels.voxels[i];
+  });
   const auto min_fragment_voxels = static_cast<int64_t>(std::ceil(options.min_fragment_mm3 / voxel_mm3));
   FRACRECON_ASSIGN_OR_RETURN(Components orphans, ConnectedComponents(unreached, false, min_fragment_voxels));
   if (label_count + orphans.voxels.size() > 65535) {
     return MakeError(ErrorCode::kResourceExhausted, "more than 65535 bone regions");
   }
-  for (size_t i = 0; i < labels.voxels.size(); ++i) {
-    if (orphans.labels.voxels[i]) labels.voxels[i] = static_cast<uint16_t>(label_count + orphans.labels.voxels[i]);
-  }
+  ParallelVoxels(box_labels.voxels.size(), [&](size_t begin, size_t end) {
+    for (size_t i = begin; i < end; ++i) {
+      if (orphans.labels.voxels[i]) box_labels.voxels[i] = static_cast<uint16_t>(label_count + orphans.labels.voxels[i]);
+    }
+  });
+  Paste(box_labels, box, labels);
   label_count += static_cast<int>(orphans.voxels.size());
   finish_step("grow");
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
