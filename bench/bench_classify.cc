@@ -4,12 +4,18 @@
 //
 //   bench_classify [--seeds N] [--first-seed S] [--fragments K]
 //                  [--hu-offset HU] [--noise-scale X] [--segmented] [--features]
-//                  [--intact-from-segmentation]
+//                  [--intact-from-segmentation] [--align [--edge-search MM]]
+//                  [--no-intact-articular] [--fragment-articular]
 //
 // Per case: area-weighted confusion, accuracy, per-class recall, fracture
 // area error per fragment (>= 200 mm2) and per case, partition + classify
 // time. --segmented also classifies the segmented fragment surfaces (labels
-// from the nearest truth face). --features prints per-class feature means.
+// from the nearest truth face within 2 mm; fracture area compared with the
+// area of segmented faces whose nearest truth face is fracture).
+// --intact-from-segmentation trains on the intact scan's segmented tibia,
+// as `fracrecon reconstruct` does. --features prints per-class feature means
+// (truth surfaces, and with --segmented the segmented ones with the mean
+// located-edge offset).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -76,10 +82,18 @@ int main(int argc, char** argv) {
   app.add_option("--smoothing", copt.smoothing_passes, "score smoothing passes");
   app.add_option("--ridge", copt.partition.ridges.min_curvature_per_mm, "ridge curvature threshold");
   app.add_option("--model-features", copt.model_features, "feature indices the model reads");
+  bool align = false, no_intact_articular = false, fragment_articular = false;
+  app.add_flag("--no-intact-articular", no_intact_articular, "no articular training from the intact scan");
+  app.add_flag("--fragment-articular", fragment_articular, "articular training from the fragments too");
+  app.add_flag("--align", align, "sample profiles from the located bone edge, not from the mesh");
+  app.add_option("--edge-search", copt.profile.edge_search_mm, "edge search half-window, mm");
   CLI11_PARSE(app, argc, argv);
+  copt.profile.align_to_edge = align;
+  if (no_intact_articular) copt.intact_labels.articular = false;
+  copt.self_training.articular = fragment_articular;
 
   classify::ClassConfusion all, all_seg;
-  int fragments_checked = 0, fragments_within = 0, cases_within = 0;
+  int fragments_checked = 0, fragments_within = 0, cases_within = 0, seg_cases_within = 0;
   double worst_fragment_err = 0, worst_case_err = 0, total_time = 0, max_time = 0;
   for (int s = first_seed; s < first_seed + seeds; ++s) {
     phantom::PhantomOptions po;
@@ -160,9 +174,8 @@ int main(int argc, char** argv) {
                   conf.Recall(SurfaceClass::kPeriosteal), conf.Recall(SurfaceClass::kFracture),
                   conf.Recall(SurfaceClass::kArticular), pf, tf, 100 * err, checked ? "" : "  (< 200 mm2)");
       if (features) {
-        classify::ProfileOptions popt;
-        const auto prof = classify::SampleFaceProfiles(truth.fractured, pc->fractured_ct, popt);
-        const auto x = classify::ComputeProfileFeatures(prof.hu, popt);
+        const auto prof = classify::SampleFaceProfiles(truth.fractured, pc->fractured_ct, copt.profile);
+        const auto x = classify::ComputeProfileFeatures(prof.hu, copt.profile);
         const Eigen::VectorXd areas = FaceAreas(truth.fractured);
         for (int f = 0; f < truth.fractured.TriangleCount(); ++f) {
           const int c = truth.face_class[static_cast<size_t>(f)];
@@ -223,6 +236,9 @@ int main(int argc, char** argv) {
         continue;
       }
       classify::ClassConfusion sc;
+      std::array<std::array<double, classify::kProfileFeatureCount>, 3> seg_fsum{};
+      std::array<double, 3> seg_fcount{}, seg_edge{};
+      double seg_true_fracture = 0, seg_pred_fracture = 0;
       for (size_t i = 0; i < sin.fragments.size(); ++i) {
         const Mesh& m = *sin.fragments[i];
         std::vector<int> truth(static_cast<size_t>(m.TriangleCount()), -1);
@@ -232,11 +248,40 @@ int main(int argc, char** argv) {
           const auto [idx, d2] = tree.Nearest(c);
           if (idx >= 0 && d2 < 4.0) truth[static_cast<size_t>(t)] = labels[static_cast<size_t>(idx)];
         }
-        sc.Add(classify::ScoreFaceClasses(m, sres->fragments[i].face_class, truth));
+        const auto fconf = classify::ScoreFaceClasses(m, sres->fragments[i].face_class, truth);
+        sc.Add(fconf);
+        seg_true_fracture += fconf.TrueArea(SurfaceClass::kFracture);
+        seg_pred_fracture += sres->fragments[i].fracture_mm2;
+        if (features) {
+          const auto prof = classify::SampleFaceProfiles(m, pc->fractured_ct, copt.profile);
+          const auto x = classify::ComputeProfileFeatures(prof.hu, copt.profile);
+          const Eigen::VectorXd areas = FaceAreas(m);
+          for (int t = 0; t < m.TriangleCount(); ++t) {
+            const int c = truth[static_cast<size_t>(t)];
+            if (c < 0) continue;
+            for (int d = 0; d < classify::kProfileFeatureCount; ++d) seg_fsum[c][d] += areas(t) * x(t, d);
+            seg_edge[c] += areas(t) * prof.edge_offset_mm(t);
+            seg_fcount[c] += areas(t);
+          }
+        }
       }
-      std::printf("  segmented (%zu tibial surfaces, %.2f s): accuracy %.4f  recall P %.3f F %.3f A %.3f\n",
+      if (features) {
+        for (int c = 0; c < 3; ++c) {
+          std::printf("  seg features %-10s edge %+5.2f", std::string(SurfaceClassName(static_cast<SurfaceClass>(c))).c_str(),
+                      seg_fcount[c] > 0 ? seg_edge[c] / seg_fcount[c] : 0.0);
+          for (int d = 0; d < classify::kProfileFeatureCount; ++d)
+            std::printf(" %8.1f", seg_fcount[c] > 0 ? seg_fsum[c][d] / seg_fcount[c] : 0.0);
+          std::printf("\n");
+        }
+      }
+      const double seg_err =
+          seg_true_fracture > 0 ? (seg_pred_fracture - seg_true_fracture) / seg_true_fracture : 0.0;
+      seg_cases_within += std::abs(seg_err) <= 0.05;
+      std::printf("  segmented (%zu tibial surfaces, %.2f s): accuracy %.4f  recall P %.3f F %.3f A %.3f  "
+                  "fracture %.0f / %.0f mm2 (%+.1f%%)\n",
                   sin.fragments.size(), ssecs, sc.Accuracy(), sc.Recall(SurfaceClass::kPeriosteal),
-                  sc.Recall(SurfaceClass::kFracture), sc.Recall(SurfaceClass::kArticular));
+                  sc.Recall(SurfaceClass::kFracture), sc.Recall(SurfaceClass::kArticular), seg_pred_fracture,
+                  seg_true_fracture, 100 * seg_err);
       all_seg.Add(sc);
     }
   }
@@ -247,6 +292,10 @@ int main(int argc, char** argv) {
   std::printf("  cases with total fracture area within 5%%: %d / %d (worst %.1f%%)\n", cases_within, seeds,
               100 * worst_case_err);
   std::printf("  partition + classify per case: mean %.2f s, max %.2f s\n", total_time / seeds, max_time);
-  if (segmented) PrintConfusion("segmented surfaces (nearest truth face)", all_seg);
+  if (segmented) {
+    PrintConfusion("segmented surfaces (nearest truth face)", all_seg);
+    std::printf("  segmented cases with total fracture area within 5%% (of the mapped truth): %d / %d\n",
+                seg_cases_within, seeds);
+  }
   return 0;
 }

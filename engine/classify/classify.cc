@@ -182,6 +182,17 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
     std::vector<int> labels =
         SelfTrainingLabels(pooled, summary.fractured_reference, summary.self_training, options.self_training);
     {
+      Vertices centroids(pooled_rows, 3), normals(pooled_rows, 3);
+      Eigen::Index r = 0;
+      for (const auto& w : work) {
+        centroids.middleRows(r, w.profiles.centroids.rows()) = w.profiles.centroids;
+        normals.middleRows(r, w.profiles.normals.rows()) = w.profiles.normals;
+        r += w.profiles.centroids.rows();
+      }
+      FragmentArticularLabels(pooled, centroids, normals, summary.fractured_reference, summary.self_training,
+                              options.self_training, labels);
+    }
+    {
       size_t r = 0;
       for (const auto& w : work) {
         for (uint8_t c : w.fov_cut) {

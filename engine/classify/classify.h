@@ -66,8 +66,11 @@ struct ClassifyOptions {
   // periosteum its inward profile runs along the cut cortex and looks
   // cortical (a band about one cortex thick), which no training face
   // represents; the bias recovers most of that band (measured on phantom
-  // seeds 1-2: total fracture area -6 % unbiased, -5 % at +3).
-  std::array<double, kSurfaceClassCount> log_prior{0.0, 3.0, 0.0};
+  // seeds 1-2: total fracture area -6 % unbiased, -5 % at +3). Raised to +6
+  // (decision 0033): 10 seeds, truth surfaces accuracy 0.9650 -> 0.9663,
+  // segmented surfaces 0.8189 -> 0.8218; the clipping at max_log_ratio keeps
+  // it from overriding a clearly cortical profile.
+  std::array<double, kSurfaceClassCount> log_prior{0.0, 6.0, 0.0};
   // Per-face log-posteriors are clipped to this many nats below the face's
   // best class before smoothing, so one outlier profile cannot outvote its
   // neighbours. Valid range (0, inf).

@@ -1,6 +1,7 @@
 #include "engine/classify/intensity_profile.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include <tbb/blocked_range.h>
@@ -38,6 +39,37 @@ double SampleTrilinear(const Volume& ct, const Eigen::Vector3d& world_mm) {
   return c0 * (1 - w[2]) + c1 * w[2];
 }
 
+double LocateEdge(const Volume& ct, const Eigen::Vector3d& origin, const Eigen::Vector3d& inward, double search_mm) {
+  if (!(search_mm > 0.0)) return 0.0;
+  search_mm = std::min(search_mm, 3.0);
+  constexpr double kStep = 0.25;
+  const int half = static_cast<int>(std::ceil(search_mm / kStep - 1e-9));  // <= 12
+  const int n = 2 * half + 3;  // samples at (i - half - 1) * kStep
+  std::array<double, 27> hu{};
+  for (int i = 0; i < n; ++i) hu[i] = SampleTrilinear(ct, origin + ((i - half - 1) * kStep) * inward);
+  // Central differences at samples 1..n-2; the proximity weight makes a flat
+  // or constant-gradient profile keep its origin.
+  int best = -1;
+  double best_score = 0.0;
+  for (int i = 1; i + 1 < n; ++i) {
+    const double g = hu[i + 1] - hu[i - 1];
+    const double t = (i - half - 1) * kStep;
+    const double score = g * (1.0 - 0.25 * std::abs(t) / (half * kStep));
+    if (g > 0.0 && score > best_score) {
+      best_score = score;
+      best = i;
+    }
+  }
+  if (best < 0) return 0.0;
+  double t = (best - half - 1) * kStep;
+  if (best > 1 && best + 2 < n) {
+    const double gm = hu[best] - hu[best - 2], g0 = hu[best + 1] - hu[best - 1], gp = hu[best + 2] - hu[best];
+    const double den = gm - 2.0 * g0 + gp;
+    if (den < 0.0) t += std::clamp(0.5 * (gm - gp) / den, -0.5, 0.5) * kStep;
+  }
+  return std::clamp(t, -search_mm, search_mm);
+}
+
 FaceProfiles SampleFaceProfiles(const Mesh& mesh, const Volume& ct, const ProfileOptions& options) {
   const int nv = mesh.VertexCount(), nf = mesh.TriangleCount();
   FaceProfiles out;
@@ -61,6 +93,8 @@ FaceProfiles SampleFaceProfiles(const Mesh& mesh, const Volume& ct, const Profil
   out.normals.resize(nf, 3);
   const int samples = options.SampleCount();
   out.hu.resize(nf, samples);
+  out.edge_offset_mm = Eigen::VectorXf::Zero(nf);
+  const double search = options.align_to_edge ? std::clamp(options.edge_search_mm, 0.0, 3.0) : 0.0;
   tbb::parallel_for(tbb::blocked_range<int>(0, nf, 1024), [&](const tbb::blocked_range<int>& r) {
     for (int f = r.begin(); f != r.end(); ++f) {
       const Eigen::Vector3d c = (mesh.vertices.row(mesh.triangles(f, 0)) + mesh.vertices.row(mesh.triangles(f, 1)) +
@@ -74,8 +108,10 @@ FaceProfiles SampleFaceProfiles(const Mesh& mesh, const Volume& ct, const Profil
       if (n.norm() > 1e-12) n.normalize();
       out.centroids.row(f) = c.transpose();
       out.normals.row(f) = n.transpose();
+      const double edge = LocateEdge(ct, c, -n, search);
+      out.edge_offset_mm(f) = static_cast<float>(edge);
       for (int s = 0; s < samples; ++s) {
-        out.hu(f, s) = static_cast<float>(SampleTrilinear(ct, c - options.DepthAt(s) * n));
+        out.hu(f, s) = static_cast<float>(SampleTrilinear(ct, c - (edge + options.DepthAt(s)) * n));
       }
     }
   });

@@ -29,7 +29,7 @@ std::vector<int> IntactTrainingLabels(const Mesh& intact, const Volume& ct, cons
     const bool partner = features(f, kOutsideMax) > partner_hu;
     if (!partner) {
       labels[static_cast<size_t>(f)] = static_cast<int>(SurfaceClass::kPeriosteal);
-    } else if (c.z() < lo.z() + o.distal_zone_mm && n.z() < o.articular_max_normal_z) {
+    } else if (o.articular && c.z() < lo.z() + o.distal_zone_mm && n.z() < o.articular_max_normal_z) {
       labels[static_cast<size_t>(f)] = static_cast<int>(SurfaceClass::kArticular);
     }
   }
@@ -59,6 +59,23 @@ std::vector<int> SelfTrainingLabels(const FeatureMatrix& x, const ScanReference&
     }
   }
   return labels;
+}
+
+int FragmentArticularLabels(const FeatureMatrix& x, const Vertices& centroids, const Vertices& normals,
+                            const ScanReference& ref, const SelfTrainingThresholds& t,
+                            const SelfTrainingOptions& o, std::vector<int>& labels) {
+  if (!o.articular || x.rows() == 0) return 0;
+  const double partner_hu = ref.soft_hu + o.partner_fraction * ref.Contrast();
+  const double distal_z = centroids.col(2).minCoeff();
+  int added = 0;
+  for (Eigen::Index r = 0; r < x.rows(); ++r) {
+    if (labels[static_cast<size_t>(r)] != kNoLabel) continue;
+    if (x(r, kPeakIn) < t.cortical_above_hu || x(r, kOutsideMax) <= partner_hu) continue;
+    if (normals(r, 2) >= o.articular_max_normal_z || centroids(r, 2) > distal_z + o.distal_zone_mm) continue;
+    labels[static_cast<size_t>(r)] = static_cast<int>(SurfaceClass::kArticular);
+    ++added;
+  }
+  return added;
 }
 
 }  // namespace fracrecon::classify

@@ -34,6 +34,11 @@ struct IntactLabelOptions {
   // Something dense outside: kOutsideMax above soft + this fraction of the
   // scan's contrast (dense - soft). Valid range (0, 1).
   double partner_fraction = 0.5;
+  // Articular faces of the intact scan are used for training. Off when the
+  // intact segmentation cannot be trusted to separate the tibia from the
+  // talus (a merged region has no tibial plafond on its surface, and its
+  // "partner outside, facing down" faces are talus or gap faces).
+  bool articular = true;
 };
 
 // #F labels for the intact surface (SurfaceClass values or kNoLabel).
@@ -49,6 +54,16 @@ struct SelfTrainingOptions {
   double split_fraction = 0.5;
   double margin_fraction = 0.15;
   double partner_fraction = 0.5;  // as IntactLabelOptions: cortical faces with bone outside are left out
+  // Articular examples from the fragments themselves (decision 0032): a
+  // dense layer, a partner bone (the talus) within a few mm outside, facing
+  // down (n_z below articular_max_normal_z) and within distal_zone_mm of the
+  // fragments' most distal point. Cortical faces with bone outside elsewhere
+  // (touching fragments, the fibular notch) stay unlabelled. Off by
+  // default: on phantom seed 2 its examples were periosteal faces near the
+  // talus and pulled half the periosteum to articular (decision 0032).
+  bool articular = false;
+  double distal_zone_mm = 25.0;
+  double articular_max_normal_z = -0.5;
 };
 
 // The two levels the split is drawn between, both measured on the scan:
@@ -73,6 +88,13 @@ SelfTrainingThresholds SelfTrainingSplit(double interior_hu, double cortical_hu,
 std::vector<int> SelfTrainingLabels(const FeatureMatrix& features, const ScanReference& reference,
                                     const SelfTrainingThresholds& thresholds,
                                     const SelfTrainingOptions& options = {});
+
+// Adds kArticular labels (see SelfTrainingOptions::articular) to `labels`
+// of the pooled fragment faces; `centroids` and `normals` are #N by 3 in the
+// fractured frame (LPS, z superior). Returns the number added.
+int FragmentArticularLabels(const FeatureMatrix& features, const Vertices& centroids, const Vertices& normals,
+                            const ScanReference& reference, const SelfTrainingThresholds& thresholds,
+                            const SelfTrainingOptions& options, std::vector<int>& labels);
 
 // A user-marked training region: faces whose centroid lies in `box_mm` get
 // `label`. on_intact: the box is in the intact CT's frame and marks intact

@@ -1,5 +1,8 @@
 #include "engine/classify/intensity_profile.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 #include "engine/classify/profile_features.h"
@@ -71,6 +74,60 @@ TEST(ProfileFeatures, ReadTheLayer) {
   EXPECT_DOUBLE_EQ(x(0, kAt05), 1200.0);
   EXPECT_DOUBLE_EQ(x(0, kAt20), 300.0);
   EXPECT_NEAR(x(0, kLayerMean), (2 * 1200.0 + 4 * 300.0) / 6.0, 1e-9);
+}
+
+// HU = 50 for x < edge, 1000 beyond, blurred over ~1 mm by a linear ramp:
+// the steepest rise is at the edge.
+Volume StepVolume(double edge_x_mm) {
+  ImageGeometry g;
+  g.size = Eigen::Vector3i(60, 10, 10);
+  g.spacing_mm = Eigen::Vector3d(0.25, 1.0, 1.0);
+  g.origin_mm = Eigen::Vector3d(-7.5, -5, -5);
+  Volume v(g);
+  for (int k = 0; k < g.size.z(); ++k)
+    for (int j = 0; j < g.size.y(); ++j)
+      for (int i = 0; i < g.size.x(); ++i) {
+        const double x = g.IndexToWorld(Eigen::Vector3d(i, j, k)).x();
+        const double w = std::clamp((x - edge_x_mm) / 1.0 + 0.5, 0.0, 1.0);
+        v.at(i, j, k) = static_cast<int16_t>(std::lround(50.0 + 950.0 * (0.5 - 0.5 * std::cos(w * 3.14159265358979))));
+      }
+  return v;
+}
+
+TEST(LocateEdge, FindsTheSteepestRiseWithinTheWindow) {
+  for (double edge : {-0.8, -0.3, 0.0, 0.4, 1.1}) {
+    const Volume v = StepVolume(edge);
+    // From x = 0 looking along +x (inward): the edge lies `edge` mm deep.
+    EXPECT_NEAR(LocateEdge(v, Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 0, 0), 1.5), edge, 0.1) << edge;
+  }
+  const Volume v = StepVolume(0.6);
+  // No search window: no shift; an edge beyond the window: clamped to it.
+  EXPECT_DOUBLE_EQ(LocateEdge(v, Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 0, 0), 0.0), 0.0);
+  EXPECT_LE(std::abs(LocateEdge(v, Eigen::Vector3d(-3, 0, 0), Eigen::Vector3d(1, 0, 0), 1.5)), 1.5);
+  // Looking the other way HU only falls: no edge, no shift.
+  EXPECT_DOUBLE_EQ(LocateEdge(v, Eigen::Vector3d(0.6, 0, 0), Eigen::Vector3d(-1, 0, 0), 1.5), 0.0);
+}
+
+TEST(SampleFaceProfiles, AlignedProfilesStartAtTheEdge) {
+  // A plane at x = 0 with outward normal -x (inward +x) over an edge at
+  // x = 0.7: aligned depths are measured from the edge.
+  const Volume v = StepVolume(0.7);
+  Mesh plane;
+  plane.vertices.resize(3, 3);
+  plane.vertices << 0, -1, -1, 0, 2, -1, 0, -1, 2;
+  plane.triangles.resize(1, 3);
+  plane.triangles << 0, 2, 1;  // outward normal -x
+  ProfileOptions o;
+  o.align_to_edge = true;
+  const FaceProfiles p = SampleFaceProfiles(plane, v, o);
+  ASSERT_EQ(p.hu.rows(), 1);
+  ASSERT_LT(p.normals(0, 0), 0.0);
+  EXPECT_NEAR(p.edge_offset_mm(0), 0.7, 0.1);
+  EXPECT_NEAR(p.hu(0, o.ZeroIndex()), 525.0, 40.0);  // half-way up the edge
+  o.align_to_edge = false;
+  const FaceProfiles q = SampleFaceProfiles(plane, v, o);
+  EXPECT_FLOAT_EQ(q.edge_offset_mm(0), 0.0f);
+  EXPECT_LT(q.hu(0, o.ZeroIndex()), 200.0);
 }
 
 }  // namespace

@@ -1,0 +1,113 @@
+// Classification of SEGMENTED surfaces, trained the way `fracrecon
+// reconstruct` trains it: the fractured and intact CTs go through the segment
+// stage (labels -> flying edges -> windowed sinc -> decimation), the model
+// learns from the intact scan's segmented tibia and the fragments' own faces,
+// and no truth surface is used at run time. Truth per segmented face: the
+// class of the nearest phantom truth face (within 2 mm), as bench_classify
+// --segmented does.
+//
+// Issue 4 targets (accuracy >= 92 %, recall >= 85 % per class, case fracture
+// area within 5 %) are asserted only where the method meets them today (see
+// docs/decisions/0034); the rest are recorded as figures in the test log, not
+// loosened into weaker assertions.
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "engine/classify/class_confusion.h"
+#include "engine/classify/classify.h"
+#include "engine/phantom/phantom.h"
+#include "engine/pipeline/segment_stage.h"
+#include "engine/solve/kd_tree.h"
+
+namespace fracrecon::classify {
+namespace {
+
+Eigen::Vector3d Centroid(const Mesh& m, int t) {
+  return ((m.vertices.row(m.triangles(t, 0)) + m.vertices.row(m.triangles(t, 1)) +
+           m.vertices.row(m.triangles(t, 2))) /
+          3.0)
+      .transpose();
+}
+
+const pipeline::RegionSurface* LargestTibia(const pipeline::SegmentStageResult& seg) {
+  const pipeline::RegionSurface* best = nullptr;
+  for (const auto& r : seg.regions) {
+    if (r.region.bone != segment::Bone::kTibia) continue;
+    if (best == nullptr || r.region.voxels > best->region.voxels) best = &r;
+  }
+  return best;
+}
+
+TEST(SegmentedAccuracy, Seed8TrainedLikeThePipeline) {
+  phantom::PhantomOptions po;
+  po.seed = 8;
+  po.size = phantom::PhantomSize::kSmall;
+  auto pc = phantom::GeneratePhantom(po);
+  ASSERT_TRUE(pc.ok()) << pc.error().ToString();
+
+  auto fractured = pipeline::RunSegmentStage(pc->fractured_ct);
+  ASSERT_TRUE(fractured.ok()) << fractured.error().ToString();
+  auto intact = pipeline::RunSegmentStage(pc->intact_ct);
+  ASSERT_TRUE(intact.ok()) << intact.error().ToString();
+  const pipeline::RegionSurface* intact_tibia = LargestTibia(*intact);
+  ASSERT_NE(intact_tibia, nullptr);
+
+  ClassifyInput in;
+  in.fractured_ct = &pc->fractured_ct;
+  in.intact_ct = &pc->intact_ct;
+  in.intact_surface = &intact_tibia->surface.mesh;
+  for (const auto& r : fractured->regions) {
+    if (r.region.bone == segment::Bone::kTibia) in.fragments.push_back(&r.surface.mesh);
+  }
+  ASSERT_GE(in.fragments.size(), 2u);
+  auto result = ClassifyFragments(in);
+  ASSERT_TRUE(result.ok()) << result.error().ToString();
+  ASSERT_EQ(result->fragments.size(), in.fragments.size());
+
+  // Truth faces of the fragments present in the fractured scan.
+  std::vector<Eigen::Vector3d> centres;
+  std::vector<int> labels;
+  for (size_t f = 0; f < pc->fragments.size(); ++f) {
+    if (pc->truth.fragments[f].missing) continue;
+    const Mesh& m = pc->fragments[f].fractured;
+    for (int t = 0; t < m.TriangleCount(); ++t) {
+      centres.push_back(Centroid(m, t));
+      labels.push_back(pc->fragments[f].face_class[static_cast<size_t>(t)]);
+    }
+  }
+  Vertices points(static_cast<Eigen::Index>(centres.size()), 3);
+  for (size_t i = 0; i < centres.size(); ++i) points.row(static_cast<Eigen::Index>(i)) = centres[i].transpose();
+  const solve::KdTree tree(points);
+
+  ClassConfusion all;
+  double true_fracture = 0, predicted_fracture = 0;
+  for (size_t i = 0; i < in.fragments.size(); ++i) {
+    const Mesh& m = *in.fragments[i];
+    std::vector<int> truth(static_cast<size_t>(m.TriangleCount()), -1);
+    for (int t = 0; t < m.TriangleCount(); ++t) {
+      const auto [idx, d2] = tree.Nearest(Centroid(m, t));
+      if (idx >= 0 && d2 < 4.0) truth[static_cast<size_t>(t)] = labels[static_cast<size_t>(idx)];
+    }
+    const ClassConfusion c = ScoreFaceClasses(m, result->fragments[i].face_class, truth);
+    all.Add(c);
+    true_fracture += c.TrueArea(SurfaceClass::kFracture);
+    predicted_fracture += result->fragments[i].fracture_mm2;
+  }
+  ASSERT_GT(all.Total(), 0.0);
+  ASSERT_GT(true_fracture, 0.0);
+  const double fracture_error = (predicted_fracture - true_fracture) / true_fracture;
+  std::printf("segmented seed 8: accuracy %.4f recall P %.3f F %.3f A %.3f fracture %.0f / %.0f mm2 (%+.1f%%)\n",
+              all.Accuracy(), all.Recall(SurfaceClass::kPeriosteal), all.Recall(SurfaceClass::kFracture),
+              all.Recall(SurfaceClass::kArticular), predicted_fracture, true_fracture, 100 * fracture_error);
+
+  // Met today: periosteal recall.
+  EXPECT_GE(all.Recall(SurfaceClass::kPeriosteal), 0.85);
+  // Not met today (0034), so not asserted: accuracy >= 0.92, fracture and
+  // articular recall >= 0.85, case fracture area within 5 %.
+}
+
+}  // namespace
+}  // namespace fracrecon::classify
