@@ -16,5 +16,6 @@ void AddPhantomCommand(CLI::App& app, CommandContext& context);   // cmd_phantom
 void AddEvaluateCommand(CLI::App& app, CommandContext& context);  // cmd_evaluate.cc
 void AddSegmentCommand(CLI::App& app, CommandContext& context);   // cmd_segment.cc
 void AddClassifyCommand(CLI::App& app, CommandContext& context);  // cmd_classify.cc
+void AddReconstructCommand(CLI::App& app, CommandContext& context);  // cmd_reconstruct.cc
 
 }  // namespace fracrecon::cli

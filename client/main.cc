@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   fracrecon::cli::AddEvaluateCommand(app, context);
   fracrecon::cli::AddSegmentCommand(app, context);
   fracrecon::cli::AddClassifyCommand(app, context);
+  fracrecon::cli::AddReconstructCommand(app, context);
 
   try {
     app.parse(argc, argv);

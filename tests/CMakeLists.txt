@@ -51,6 +51,6 @@ if(FRACRECON_WITH_SERVER)
   find_package(OpenSSL REQUIRED)
   find_package(Boost 1.74 REQUIRED)
   fracrecon_add_tests(integration integration PATTERN "server_*_test.cc"
-    LIBS fracrecon_server_api fracrecon_server_dicom fracrecon_io_dicom
+    LIBS fracrecon_server_api fracrecon_server_dicom fracrecon_io_dicom fracrecon_phantom
          Boost::headers OpenSSL::SSL OpenSSL::Crypto nlohmann_json::nlohmann_json)
 endif()

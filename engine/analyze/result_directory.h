@@ -18,7 +18,7 @@ struct ResultDirectoryOptions {
   std::string title = "fracrecon reconstruction";  // report.html's title
   bool write_report = true;
   // Shown first among the report's warnings (e.g. from ingest and segmentation).
-  std::vector<std::string> extra_warnings;
+  std::vector<std::string> extra_warnings = {};
 };
 
 // `result` is Analyze(input); every fragment of it needs its mesh in

@@ -365,8 +365,8 @@ ApiStatus ReconstructionService::AdjustFragment(const Caller& caller, const std:
   FRACRECON_API_RETURN_IF_ERROR(Audited(caller, "job.adjust", job_id, OwnedJob(caller, job_id)));
   return MakeApiError(ApiCode::kUnimplemented,
                       "AdjustFragment(" + fragment_id +
-                          "): re-solving from global alignment needs the engine's solve stage in the pipeline, "
-                          "which this version does not have");
+                          "): a user's pose and the re-solve from global alignment (solve::SolveGlobalOnly) "
+                          "are not wired into the service yet; re-run the job with other parameters");
 }
 
 ApiResult<SeriesRecord> ReconstructionService::ImportReceived(const Caller& caller, const std::string& job_id,

@@ -4,40 +4,63 @@
 
 #include <nlohmann/json.hpp>
 
-#include "engine/pipeline/segment_stage.h"
+#include "engine/pipeline/reconstruct.h"
 
 namespace fracrecon::server {
 namespace {
 
 namespace fs = std::filesystem;
 
-ApiStatus LoadFractured(StageContext& context) {
-  if (context.scratch.fractured) return {};
-  FRACRECON_API_ASSIGN_OR_RETURN(fs::path dir, context.artifacts.SeriesDirectory(context.job.id, SeriesRole::kFractured));
-  auto ct = pipeline::LoadCt(dir);
-  if (!ct.ok()) return FromEngine(ct.error());
-  context.scratch.fractured = std::make_shared<pipeline::CtInput>(std::move(ct).value());
-  return {};
+ApiStatus FromEngineStatus(const Status& status) {
+  if (status.ok()) return {};
+  return FromEngine(status.error());
 }
 
-// Reads the fractured series; writes ingest.json (what was read; no patient data).
-ApiStatus Ingest(StageContext& context) {
-  context.progress.Report(0.0, "reading the fractured series");
-  FRACRECON_API_RETURN_IF_ERROR(LoadFractured(context));
-  const pipeline::CtInput& ct = *context.scratch.fractured;
+pipeline::CaseState& State(StageContext& context) {
+  if (!context.scratch.state) context.scratch.state = std::make_shared<pipeline::CaseState>();
+  return *context.scratch.state;
+}
+
+// Both series, read from the job's uploaded (or received) files. After a
+// restart the scratch is empty and this reads them again.
+ApiStatus LoadSeries(StageContext& context) {
+  pipeline::CaseState& state = State(context);
+  if (state.fractured && state.intact) return {};
+  FRACRECON_API_ASSIGN_OR_RETURN(fs::path fractured,
+                                 context.artifacts.SeriesDirectory(context.job.id, SeriesRole::kFractured));
+  FRACRECON_API_ASSIGN_OR_RETURN(fs::path intact, context.artifacts.SeriesDirectory(context.job.id, SeriesRole::kIntact));
+  return FromEngineStatus(pipeline::RunIngestStage({.fractured = fractured, .intact = intact}, state, context.progress));
+}
+
+// Fragments and the intact tibia from the segment stage's artifacts.
+ApiStatus LoadSegmented(StageContext& context) {
+  pipeline::CaseState& state = State(context);
+  if (!state.fragments.empty() && state.intact_tibia) return {};
+  return FromEngineStatus(pipeline::LoadSegmentArtifacts(context.result_dir, state));
+}
+
+nlohmann::json SeriesJson(const pipeline::CtInput& ct) {
   const ImageGeometry& g = ct.volume.geometry;
-  nlohmann::json info{{"schema", "fracrecon.ingest/v1"},
-                      {"fractured",
-                       {{"series_instance_uid", ct.series_instance_uid},
-                        {"source", ct.source},
-                        {"dimensions", {g.size.x(), g.size.y(), g.size.z()}},
-                        {"spacing_mm", {g.spacing_mm.x(), g.spacing_mm.y(), g.spacing_mm.z()}},
-                        {"slices", ct.slices},
-                        {"warnings", ct.warnings}}}};
+  return {{"series_instance_uid", ct.series_instance_uid},
+          {"source", ct.source},
+          {"dimensions", {g.size.x(), g.size.y(), g.size.z()}},
+          {"spacing_mm", {g.spacing_mm.x(), g.spacing_mm.y(), g.spacing_mm.z()}},
+          {"slices", ct.slices},
+          {"warnings", ct.warnings}};
+}
+
+// Reads both series; writes ingest.json (what was read; no patient data).
+ApiStatus Ingest(StageContext& context) {
+  context.progress.Report(0.0, "reading the series");
+  FRACRECON_API_RETURN_IF_ERROR(LoadSeries(context));
+  const pipeline::CaseState& state = State(context);
+  const nlohmann::json info{{"schema", "fracrecon.ingest/v2"},
+                            {"fractured", SeriesJson(*state.fractured)},
+                            {"intact", SeriesJson(*state.intact)}};
   std::ofstream out(context.result_dir / "ingest.json");
   out << info.dump(2) << "\n";
   if (!out) return MakeApiError(ApiCode::kInternal, "ingest: cannot write ingest.json");
-  context.progress.Report(1.0, "fractured series read");
+  context.progress.Report(1.0, "both series read");
   return {};
 }
 
@@ -54,48 +77,63 @@ segment::SegmentOptions SegmentOptionsFor(const SegmentParameters& p) {
   return o;
 }
 
-// The engine's segment stage (segmentation and per-fragment surfaces):
-// labels.nii.gz, fragments/<id>.stl, segment.json.
+pipeline::ReconstructOptions OptionsFor(const JobRecord& job) {
+  pipeline::ReconstructOptions o;
+  o.segment.segment = SegmentOptionsFor(job.parameters.segment);
+  o.engine_version = "fracrecond";
+  return o;
+}
+
+// The engine's segment stage on both scans (segmentation and per-region
+// surfaces): labels.nii.gz, fragments/<id>.stl, segment.json, intact/.
 ApiStatus Segment(StageContext& context) {
-  FRACRECON_API_RETURN_IF_ERROR(LoadFractured(context));
-  const pipeline::CtInput& ct = *context.scratch.fractured;
-  pipeline::SegmentStageOptions options;
-  options.segment = SegmentOptionsFor(context.job.parameters.segment);
-  auto result = pipeline::RunSegmentStage(ct.volume, options, context.progress.Sub(0.0, 0.95));
-  if (!result.ok()) return FromEngine(result.error());
-  const Status written = pipeline::WriteSegmentStage(
-      result.value(), ct.volume, {.path = "", .source = ct.source, .series_instance_uid = ct.series_instance_uid},
-      context.result_dir);
-  if (!written.ok()) return FromEngine(written.error());
-  context.progress.Report(1.0, std::to_string(result->regions.size()) + " regions segmented");
+  FRACRECON_API_RETURN_IF_ERROR(LoadSeries(context));
+  pipeline::CaseState& state = State(context);
+  FRACRECON_API_RETURN_IF_ERROR(FromEngineStatus(
+      pipeline::RunSegmentStageOnCase(OptionsFor(context.job), state, context.result_dir, context.progress)));
+  context.progress.Report(1.0, std::to_string(state.fragments.size()) + " regions segmented");
   return {};
 }
 
-// The engine's segment stage builds the surfaces together with the labels; this
-// stage checks that every region of segment.json has its closed surface file.
+// The segment stage builds the surfaces together with the labels; this stage
+// checks that every region has its closed surface and the intact tibia its
+// own, by reading them back as a restarted job would.
 ApiStatus Surface(StageContext& context) {
-  std::ifstream in(context.result_dir / "segment.json");
-  const nlohmann::json segment = nlohmann::json::parse(in, nullptr, false);
-  if (segment.is_discarded()) {
-    return MakeApiError(ApiCode::kFailedPrecondition, "surface: segment.json is missing or unreadable");
-  }
-  const nlohmann::json* regions = nullptr;
-  for (const char* key : {"regions", "fragments"}) {
-    if (segment.contains(key) && segment[key].is_array()) regions = &segment[key];
-  }
-  if (regions == nullptr) return MakeApiError(ApiCode::kInternal, "surface: segment.json lists no regions");
-  int checked = 0;
-  for (const auto& region : *regions) {
-    const std::string id = region.value("id", "");
-    std::error_code ec;
-    const fs::path stl = context.result_dir / "fragments" / (id + ".stl");
-    if (id.empty() || !fs::is_regular_file(stl, ec) || fs::file_size(stl, ec) < 84) {
-      return MakeApiError(ApiCode::kInternal, "surface: region " + id + " has no surface file fragments/" + id + ".stl");
+  pipeline::CaseState reread;
+  FRACRECON_API_RETURN_IF_ERROR(FromEngineStatus(pipeline::LoadSegmentArtifacts(context.result_dir, reread)));
+  for (const pipeline::CaseFragment& f : reread.fragments) {
+    if (f.mesh.TriangleCount() == 0) {
+      return MakeApiError(ApiCode::kInternal, "surface: region " + f.id + " has an empty surface");
     }
-    ++checked;
   }
-  context.progress.Report(1.0, std::to_string(checked) + " surfaces");
+  context.progress.Report(1.0, std::to_string(reread.fragments.size()) + " surfaces");
   return {};
+}
+
+// Partition (ridge walking) and classification of every fragment surface:
+// classes/<id>.ply, classes.json.
+ApiStatus Classify(StageContext& context) {
+  FRACRECON_API_RETURN_IF_ERROR(LoadSeries(context));
+  FRACRECON_API_RETURN_IF_ERROR(LoadSegmented(context));
+  return FromEngineStatus(
+      pipeline::RunClassifyStage(OptionsFor(context.job), State(context), context.result_dir, context.progress));
+}
+
+ApiStatus Solve(StageContext& context) {
+  FRACRECON_API_RETURN_IF_ERROR(LoadSegmented(context));
+  pipeline::CaseState& state = State(context);
+  if (!state.classes) {
+    FRACRECON_API_RETURN_IF_ERROR(FromEngineStatus(pipeline::LoadClassifyArtifacts(context.result_dir, state)));
+  }
+  return FromEngineStatus(pipeline::RunSolveStage(OptionsFor(context.job), state, context.result_dir, context.progress));
+}
+
+// The solver's full result lives in memory only; after a restart between
+// solve and analyze, solve runs again (it is deterministic for the job's seed).
+ApiStatus Analyze(StageContext& context) {
+  pipeline::CaseState& state = State(context);
+  if (!state.solution) FRACRECON_API_RETURN_IF_ERROR(Solve(context));
+  return FromEngineStatus(pipeline::RunAnalyzeStage(OptionsFor(context.job), state, context.result_dir, context.progress));
 }
 
 }  // namespace
@@ -105,10 +143,9 @@ std::vector<StageDefinition> DefaultPipeline() {
       {"ingest", Ingest, ""},
       {"segment", Segment, ""},
       {"surface", Surface, ""},
-      {"partition", {}, "the engine has no ridge-walking partition stage yet (engine/partition)"},
-      {"classify", {}, "the engine has no surface classification stage yet (engine/classify)"},
-      {"solve", {}, "the engine's solve stage is not wired into the pipeline yet (engine/pipeline)"},
-      {"analyze", {}, "the engine has no analyze stage yet (engine/analyze)"},
+      {"classify", Classify, ""},
+      {"solve", Solve, ""},
+      {"analyze", Analyze, ""},
   };
 }
 

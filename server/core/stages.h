@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "engine/core/progress.h"
-#include "engine/pipeline/ct_input.h"
+#include "engine/pipeline/reconstruct.h"
 #include "server/core/api_error.h"
 #include "server/core/artifact_store.h"
 #include "server/core/job.h"
@@ -22,7 +22,7 @@ namespace fracrecon::server {
 // restart: a stage that needs an earlier stage's value rebuilds it from that
 // stage's artifacts or inputs.
 struct StageScratch {
-  std::shared_ptr<pipeline::CtInput> fractured;
+  std::shared_ptr<pipeline::CaseState> state;
 };
 
 struct StageContext {
@@ -41,8 +41,9 @@ struct StageDefinition {
   std::string unavailable_reason = {};  // why `run` is empty
 };
 
-// ingest -> segment -> surface -> partition -> classify -> solve -> analyze.
-// ingest, segment and surface run the engine; the rest are not implemented yet.
+// ingest -> segment -> surface -> classify (partition + classification) ->
+// solve -> analyze: the engine's pipeline stages (engine/pipeline/reconstruct.h),
+// one job step each; see docs/decisions/0060-pipeline-stages-and-resume.md.
 std::vector<StageDefinition> DefaultPipeline();
 
 }  // namespace fracrecon::server

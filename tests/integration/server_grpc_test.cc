@@ -1,6 +1,8 @@
-// End to end through gRPC on 127.0.0.1 (ephemeral port): create, upload a DICOM
-// series the test writes, commit, start, watch, download the segment stage's
-// artifacts; plus refused uploads, resumed uploads and idempotent create.
+// End to end through gRPC on 127.0.0.1 (ephemeral port): create, upload a
+// phantom case's fractured and intact DICOM series, commit, start, watch the
+// whole pipeline, compare the served result with a local reconstruction of the
+// same files, download artifacts; plus refused uploads, resumed uploads and
+// idempotent create.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -13,6 +15,9 @@
 #include <gtest/gtest.h>
 
 #include "engine/io/dicom_writer.h"
+#include "engine/phantom/case_writer.h"
+#include "engine/phantom/phantom.h"
+#include "engine/pipeline/reconstruct.h"
 #include "fracrecon/v1/reconstruction.grpc.pb.h"
 #include "server/api/grpc_service.h"
 #include "server/core/job_manager.h"
@@ -28,29 +33,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
-
-// A bone-like tube along z: cortex 1400 HU, cancellous 300 HU, soft tissue
-// 40 HU, air outside. 40 x 40 x 24 voxels of 0.8 mm.
-Volume TubePhantom() {
-  ImageGeometry g;
-  g.size = {40, 40, 24};
-  g.spacing_mm = {0.8, 0.8, 0.8};
-  g.origin_mm = {-16, -16, 0};
-  Volume v(g, -1000);
-  for (int k = 0; k < g.size.z(); ++k) {
-    for (int j = 0; j < g.size.y(); ++j) {
-      for (int i = 0; i < g.size.x(); ++i) {
-        const double x = (i - 19.5) * 0.8, y = (j - 19.5) * 0.8;
-        const double r = std::sqrt(x * x + y * y);
-        int16_t hu = r < 15.0 ? 40 : -1000;
-        if (r < 8.0) hu = 1400;
-        if (r < 6.0) hu = 300;
-        v.at(i, j, k) = hu;
-      }
-    }
-  }
-  return v;
-}
 
 std::string ReadFile(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
@@ -122,18 +104,27 @@ class ServerGrpcTest : public ::testing::Test {
   std::unique_ptr<v1::Reconstruction::Stub> stub_;
 };
 
-TEST_F(ServerGrpcTest, FullJobRunsTheExistingStagesAndServesTheirArtifacts) {
-  const auto t0 = std::chrono::steady_clock::now();
-  testing::TempDir series_dir("series");
-  const Volume ct = TubePhantom();
-  io::CtSeriesMetadata metadata;
-  metadata.uid_seed = 7;
-  auto written = io::WriteCtSeries(ct, series_dir.path(), metadata);
-  ASSERT_TRUE(written.ok()) << written.error().ToString();
+std::vector<fs::path> SortedFiles(const fs::path& dir) {
   std::vector<fs::path> files;
-  for (const auto& e : fs::directory_iterator(series_dir.path())) files.push_back(e.path());
+  for (const auto& e : fs::directory_iterator(dir)) files.push_back(e.path());
   std::sort(files.begin(), files.end());
-  ASSERT_EQ(files.size(), 24u);
+  return files;
+}
+
+TEST_F(ServerGrpcTest, FullJobReconstructsAPhantomCaseAsTheLocalPipelineDoes) {
+  const auto t0 = std::chrono::steady_clock::now();
+  testing::TempDir case_dir("case");
+  phantom::PhantomOptions phantom_options;
+  phantom_options.seed = 3;
+  phantom_options.fragments = 4;
+  phantom_options.size = phantom::PhantomSize::kSmall;
+  auto generated = phantom::GeneratePhantom(phantom_options);
+  ASSERT_TRUE(generated.ok()) << generated.error().ToString();
+  ASSERT_TRUE(phantom::WritePhantomCase(*generated, case_dir.path()).ok());
+  const std::vector<fs::path> files = SortedFiles(case_dir / "fractured");
+  const std::vector<fs::path> intact_files = SortedFiles(case_dir / "intact");
+  const int slices = generated->fractured_ct.geometry.size.z();
+  ASSERT_EQ(files.size(), static_cast<size_t>(slices));
 
   // Create, idempotently.
   v1::CreateJobRequest create;
@@ -144,8 +135,8 @@ TEST_F(ServerGrpcTest, FullJobRunsTheExistingStagesAndServesTheirArtifacts) {
   ASSERT_TRUE(stub_->CreateJob(Context().get(), create, &again).ok());
   EXPECT_EQ(job.job_id(), again.job_id());
   EXPECT_EQ(job.state(), v1::JOB_STATE_CREATED);
-  ASSERT_EQ(job.stages_size(), 7);
-  EXPECT_EQ(job.stages(3).name(), "partition");
+  ASSERT_EQ(job.stages_size(), 6);
+  EXPECT_EQ(job.stages(3).name(), "classify");
 
   // Starting before a series is committed is refused.
   v1::StartJobRequest start;
@@ -157,7 +148,7 @@ TEST_F(ServerGrpcTest, FullJobRunsTheExistingStagesAndServesTheirArtifacts) {
   v1::UploadSeriesResponse uploaded;
   const grpc::Status upload = Upload(job.job_id(), v1::SERIES_ROLE_FRACTURED, files, 4096, &uploaded);
   ASSERT_TRUE(upload.ok()) << upload.error_message();
-  ASSERT_EQ(uploaded.files_size(), 24);
+  ASSERT_EQ(uploaded.files_size(), slices);
   int64_t total = 0;
   for (const fs::path& f : files) total += static_cast<int64_t>(fs::file_size(f));
   EXPECT_EQ(uploaded.bytes_received(), total);
@@ -185,7 +176,8 @@ TEST_F(ServerGrpcTest, FullJobRunsTheExistingStagesAndServesTheirArtifacts) {
 
   // An interrupted upload resumes from what the server says it stored.
   {
-    const std::string data = ReadFile(files[0]);
+    ASSERT_EQ(intact_files.front().filename(), "IM00001.dcm");
+    const std::string data = ReadFile(intact_files.front());
     const size_t half = data.size() / 2;
     v1::UploadSeriesResponse response;
     {
@@ -241,19 +233,34 @@ TEST_F(ServerGrpcTest, FullJobRunsTheExistingStagesAndServesTheirArtifacts) {
   const grpc::Status committed = stub_->CommitSeries(Context().get(), commit, &series);
   ASSERT_TRUE(committed.ok()) << committed.error_message();
   EXPECT_TRUE(series.committed());
-  EXPECT_EQ(series.files(), 24);
+  EXPECT_EQ(series.files(), slices);
   ASSERT_EQ(series.dimensions_size(), 3);
-  EXPECT_EQ(series.dimensions(0), 40);
-  EXPECT_EQ(series.dimensions(2), 24);
-  EXPECT_NEAR(series.spacing_mm().z(), 0.8, 1e-6);
-  EXPECT_EQ(series.series_instance_uid(), written->series_instance_uid);
+  EXPECT_EQ(series.dimensions(0), generated->fractured_ct.geometry.size.x());
+  EXPECT_EQ(series.dimensions(2), slices);
+  EXPECT_NEAR(series.spacing_mm().z(), generated->fractured_ct.geometry.spacing_mm.z(), 1e-6);
+  EXPECT_FALSE(series.series_instance_uid().empty());
+
+  // The rest of the intact series, then its commit.
+  {
+    const std::vector<fs::path> rest(intact_files.begin() + 1, intact_files.end());
+    v1::UploadSeriesResponse response;
+    const grpc::Status status = Upload(job.job_id(), v1::SERIES_ROLE_INTACT, rest, 1 << 16, &response);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    v1::CommitSeriesRequest intact_commit;
+    intact_commit.set_job_id(job.job_id());
+    intact_commit.set_role(v1::SERIES_ROLE_INTACT);
+    v1::Series intact_series;
+    const grpc::Status ok = stub_->CommitSeries(Context().get(), intact_commit, &intact_series);
+    ASSERT_TRUE(ok.ok()) << ok.error_message();
+    EXPECT_EQ(intact_series.files(), static_cast<int>(intact_files.size()));
+  }
 
   // Start and watch to the end.
   ASSERT_TRUE(stub_->StartJob(Context().get(), start, &started).ok());
   EXPECT_EQ(started.state(), v1::JOB_STATE_QUEUED);
   v1::WatchJobRequest watch;
   watch.set_job_id(job.job_id());
-  auto watch_context = Context(120s);
+  auto watch_context = Context(600s);
   auto reader = stub_->WatchJob(watch_context.get(), watch);
   v1::JobEvent event;
   std::vector<v1::JobEvent> events;
@@ -270,24 +277,18 @@ TEST_F(ServerGrpcTest, FullJobRunsTheExistingStagesAndServesTheirArtifacts) {
     }
     if (e.stage_state() == v1::STAGE_STATE_DONE) done[e.stage()] = true;
   }
-  EXPECT_TRUE(done["ingest"]);
-  EXPECT_TRUE(done["segment"]);
-  EXPECT_TRUE(done["surface"]);
-  // partition does not exist in the engine yet: an explicit, named failure.
+  for (const char* stage : {"ingest", "segment", "surface", "classify", "solve", "analyze"}) {
+    EXPECT_TRUE(done[stage]) << stage;
+  }
   const v1::JobEvent& last = events.back();
-  EXPECT_EQ(last.state(), v1::JOB_STATE_FAILED);
-  EXPECT_EQ(last.error().stage(), "partition");
-  EXPECT_EQ(last.error().code(), "UNIMPLEMENTED");
+  EXPECT_EQ(last.state(), v1::JOB_STATE_SUCCEEDED) << last.error().stage() << ": " << last.error().message();
 
   v1::GetJobRequest get;
   get.set_job_id(job.job_id());
   v1::Job final_job;
   ASSERT_TRUE(stub_->GetJob(Context().get(), get, &final_job).ok());
-  EXPECT_EQ(final_job.state(), v1::JOB_STATE_FAILED);
-  EXPECT_EQ(final_job.stages(1).state(), v1::STAGE_STATE_DONE);
+  EXPECT_EQ(final_job.state(), v1::JOB_STATE_SUCCEEDED);
   EXPECT_GT(final_job.stages(1).duration_s(), 0.0);
-  EXPECT_EQ(final_job.stages(3).state(), v1::STAGE_STATE_FAILED);
-  EXPECT_EQ(final_job.stages(4).state(), v1::STAGE_STATE_PENDING);
 
   // The artifacts of the stages that ran are listed and downloadable.
   v1::GetResultRequest get_result;
@@ -301,12 +302,33 @@ TEST_F(ServerGrpcTest, FullJobRunsTheExistingStagesAndServesTheirArtifacts) {
   ASSERT_TRUE(by_path.count("ingest.json"));
   EXPECT_EQ(by_path["ingest.json"].stage(), "ingest");
   EXPECT_EQ(by_path["labels.nii.gz"].stage(), "segment");
-  EXPECT_FALSE(result.has_result());  // no analyze stage, no result.json
+  ASSERT_TRUE(by_path.count("result.json"));
+  ASSERT_TRUE(by_path.count("report.html"));
+  ASSERT_TRUE(by_path.count("template.stl"));
+  ASSERT_TRUE(result.has_result());
+
+  // The served result is the one the local pipeline computes from the same files.
+  testing::TempDir local_out("local");
+  auto local = pipeline::Reconstruct({.fractured = case_dir / "fractured", .intact = case_dir / "intact"},
+                                     {}, local_out.path());
+  ASSERT_TRUE(local.ok()) << local.error().ToString();
+  const v1::ReconstructionResult& served = result.result();
+  EXPECT_EQ(served.base_fragment(), local->base_fragment);
+  ASSERT_EQ(served.fragments_size(), static_cast<int>(local->fragments.size()));
+  for (int i = 0; i < served.fragments_size(); ++i) {
+    const v1::Fragment& f = served.fragments(i);
+    const io::ResultFragment& l = local->fragments[static_cast<size_t>(i)];
+    EXPECT_EQ(f.id(), l.id);
+    EXPECT_EQ(f.status(), std::string(io::ToString(l.status))) << f.id();
+    const Eigen::Matrix4d m = l.transform.ToMatrix4();
+    ASSERT_EQ(f.transform().values_size(), 16);
+    for (int k = 0; k < 16; ++k) EXPECT_NEAR(f.transform().values(k), m(k / 4, k % 4), 1e-6) << f.id();
+  }
   std::vector<std::string> stl;
   for (const auto& [path, a] : by_path) {
     if (path.rfind("fragments/", 0) == 0) stl.push_back(path);
   }
-  ASSERT_FALSE(stl.empty()) << "segmentation found no fragment in the tube";
+  ASSERT_FALSE(stl.empty()) << "segmentation found no fragment";
   for (const std::string& path : {stl.front(), std::string("labels.nii.gz")}) {
     v1::DownloadArtifactRequest download;
     download.set_job_id(job.job_id());
@@ -362,7 +384,7 @@ TEST_F(ServerGrpcTest, FullJobRunsTheExistingStagesAndServesTheirArtifacts) {
 
   // List with a state filter; AdjustFragment says why it is unavailable.
   v1::ListJobsRequest list;
-  list.add_states(v1::JOB_STATE_FAILED);
+  list.add_states(v1::JOB_STATE_SUCCEEDED);
   v1::ListJobsResponse listed;
   ASSERT_TRUE(stub_->ListJobs(Context().get(), list, &listed).ok());
   ASSERT_EQ(listed.jobs_size(), 1);

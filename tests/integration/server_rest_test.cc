@@ -2,7 +2,7 @@
 // tokens): create (idempotent), list, get, raw DICOM upload with its SHA-256,
 // resumable-upload query, commit, start, progress as server-sent events,
 // RFC 7807 errors, the OpenAPI document, metrics and delete. The pipeline is
-// the engine's real ingest stage followed by a small stage of the test's own
+// an ingest stage of the test's own (it reads the fractured series) and a note stage
 // that writes one artifact, so that this tests the REST adapter and the job
 // machinery, not the later engine stages (server_grpc_test runs those).
 #include <algorithm>
@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 
 #include "engine/io/dicom_writer.h"
+#include "engine/pipeline/ct_input.h"
 #include "server/api/rest_server.h"
 #include "server/core/job_manager.h"
 #include "server/core/local_artifact_store.h"
@@ -93,7 +94,21 @@ class ServerRestTest : public ::testing::Test {
     token_ = tokens_->Create("web", false)->token;
     store_ = std::move(SqliteJobStore::Open(dir_->path() / "jobs.db")).value();
     artifacts_ = std::make_unique<LocalArtifactStore>(dir_->path());
-    std::vector<StageDefinition> pipeline = {DefaultPipeline().front()};  // ingest
+    // The adapter is under test, not the engine: an "ingest" that reads the
+    // fractured series (the engine's own needs both series), then a note.
+    std::vector<StageDefinition> pipeline;
+    pipeline.push_back({.name = "ingest",
+                        .run = [](StageContext& context) -> ApiStatus {
+                          FRACRECON_API_ASSIGN_OR_RETURN(
+                              std::filesystem::path dir,
+                              context.artifacts.SeriesDirectory(context.job.id, SeriesRole::kFractured));
+                          auto ct = pipeline::LoadCt(dir);
+                          if (!ct.ok()) return FromEngine(ct.error());
+                          std::ofstream(context.result_dir / "ingest.json")
+                              << R"({"slices":)" << ct->volume.geometry.size.z() << "}";
+                          return {};
+                        },
+                        .unavailable_reason = ""});
     pipeline.push_back({.name = "note",
                         .run = [](StageContext& context) -> ApiStatus {
                           std::ofstream(context.result_dir / "note.json")

@@ -1,0 +1,128 @@
+// fracrecon reconstruct: the whole pipeline on a fractured / intact CT pair,
+// writing the result directory of ARCHITECTURE §4.
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <mutex>
+#include <string>
+
+#include <spdlog/spdlog.h>
+
+#include "client/commands.h"
+#include "engine/pipeline/reconstruct.h"
+
+namespace fracrecon::cli {
+namespace {
+
+struct ReconstructArgs {
+  std::string fractured;
+  std::string intact;
+  std::string out;
+  std::string fractured_series;
+  std::string intact_series;
+  std::string base;
+  uint64_t seed = 1;
+  bool no_mirror = false;
+  double sensitivity = segment::SegmentOptions{}.sensitivity;
+};
+
+// Terminal progress: one line per new message (or per 10 % step), with the
+// overall percentage and the elapsed time. On a terminal the line is
+// rewritten in place. Reports may come from several TBB threads.
+class TerminalProgress {
+ public:
+  TerminalProgress() : tty_(isatty(fileno(stderr)) != 0), start_(std::chrono::steady_clock::now()) {}
+
+  void operator()(double fraction, std::string_view message) {
+    std::lock_guard lock(mutex_);
+    const int percent = static_cast<int>(std::floor(100.0 * std::clamp(fraction, 0.0, 1.0)));
+    const bool new_message = !message.empty() && message != last_message_;
+    if (!new_message && percent < last_percent_ + 10) return;
+    if (!message.empty()) last_message_ = std::string(message);
+    last_percent_ = percent;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    std::fprintf(stderr, tty_ ? "\r\033[K[%6.1f s] %3d%%  %s" : "[%6.1f s] %3d%%  %s\n", elapsed, percent,
+                 last_message_.c_str());
+    std::fflush(stderr);
+  }
+
+  void Finish() {
+    if (tty_) std::fputc('\n', stderr);
+  }
+
+ private:
+  bool tty_;
+  std::chrono::steady_clock::time_point start_;
+  std::mutex mutex_;
+  std::string last_message_;
+  int last_percent_ = -100;
+};
+
+void PrintSummary(const io::ReconstructionResult& r, const pipeline::CaseState& state, const std::string& out) {
+  std::printf("id    bone    status    volume_mm3  fracture_mm2  displ_mm  angle_deg  align_mm\n");
+  for (const auto& f : r.fragments) {
+    std::printf("%-5s %-7s %-9s %10.0f %13.0f %9.2f %10.1f %9.2f\n", f.id.c_str(),
+                std::string(io::ToString(f.BoneOrTibia())).c_str(), std::string(io::ToString(f.status)).c_str(),
+                f.volume_mm3, f.area_mm2.fracture, f.displacement_mm, f.angular_dislocation_deg,
+                f.alignment_error_mm);
+  }
+  if (state.solution) {
+    for (const auto& f : state.solution->fragments) {
+      if (f.status == solve::FragmentStatus::kUnplaced) std::printf("%s not placed: %s\n", f.id.c_str(), f.why_unplaced.c_str());
+    }
+  }
+  std::printf("fragments %lld, total fracture area %.0f mm2, global alignment error %.3f mm, %.1f s\n",
+              static_cast<long long>(r.severity.fragment_count), r.severity.total_fracture_area_mm2,
+              r.global_alignment_error_mm, r.timings_s.count("total") ? r.timings_s.at("total") : 0.0);
+  std::printf("wrote %s/result.json and %s/report.html\n", out.c_str(), out.c_str());
+}
+
+int RunReconstruct(const ReconstructArgs& args) {
+  pipeline::ReconstructRequest request{.fractured = args.fractured,
+                                       .intact = args.intact,
+                                       .fractured_series_uid = args.fractured_series,
+                                       .intact_series_uid = args.intact_series};
+  pipeline::ReconstructOptions options;
+  options.segment.segment.sensitivity = args.sensitivity;
+  options.mirror_intact = !args.no_mirror;
+  options.seed = args.seed;
+  options.base_fragment = args.base;
+  options.engine_version = std::string("fracrecon ") + FRACRECON_VERSION;
+  TerminalProgress terminal;
+  const Progress progress([&terminal](double f, std::string_view m) { terminal(f, m); });
+  pipeline::CaseState state;
+  auto result = pipeline::Reconstruct(request, options, args.out, progress, &state);
+  terminal.Finish();
+  for (const auto& w : state.warnings) spdlog::warn("{}", w);
+  if (!result.ok()) {
+    std::cerr << "fracrecon reconstruct: " << result.error().ToString() << "\n";
+    return 1;
+  }
+  PrintSummary(*result, state, args.out);
+  return 0;
+}
+
+}  // namespace
+
+void AddReconstructCommand(CLI::App& app, CommandContext& context) {
+  auto args = std::make_shared<ReconstructArgs>();
+  auto* cmd = app.add_subcommand("reconstruct", "reconstruct a fractured tibial plafond on the mirrored intact side");
+  cmd->add_option("--fractured", args->fractured, "fractured-limb CT: DICOM directory or NIfTI file")->required();
+  cmd->add_option("--intact", args->intact, "intact (contralateral) limb CT: DICOM directory or NIfTI file")
+      ->required();
+  cmd->add_option("--out", args->out, "result directory to write")->required();
+  cmd->add_option("--fractured-series", args->fractured_series, "SeriesInstanceUID in the fractured directory");
+  cmd->add_option("--intact-series", args->intact_series, "SeriesInstanceUID in the intact directory");
+  cmd->add_option("--base", args->base, "id of the base fragment (default: the proximal tibial shaft piece, F1)");
+  cmd->add_option("--seed", args->seed, "seed of the solver's random choices (same seed, same result)");
+  cmd->add_flag("--no-mirror", args->no_mirror,
+                "the intact scan already has the fractured side's shape (do not mirror it)");
+  cmd->add_option("--sensitivity", args->sensitivity, "segmentation: how readily uncertain voxels join bone, (0, 1]")
+      ->check(CLI::Range(0.01, 1.0));
+  cmd->callback([args, &context] { context.exit_code = RunReconstruct(*args); });
+}
+
+}  // namespace fracrecon::cli

@@ -1,0 +1,431 @@
+#include "engine/pipeline/reconstruct.h"
+
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "engine/analyze/result_directory.h"
+#include "engine/io/mesh_io.h"
+
+namespace fracrecon::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+using nlohmann::json;
+
+double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+Status CreateDirectory(const fs::path& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return MakeError(ErrorCode::kIo, dir.string() + ": cannot create directory: " + ec.message());
+  return {};
+}
+
+// Writes `doc` through a temporary file and a rename, so a reader (or a
+// resumed job) never sees half a file.
+Status WriteJson(const json& doc, const fs::path& path) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << doc.dump(2) << "\n";
+    if (!out) return MakeError(ErrorCode::kIo, tmp.string() + ": write failed");
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) return MakeError(ErrorCode::kIo, path.string() + ": rename failed: " + ec.message());
+  return {};
+}
+
+Result<json> ReadJson(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) return MakeError(ErrorCode::kNotFound, path.string() + ": not found");
+  json doc = json::parse(in, nullptr, false);
+  if (doc.is_discarded()) return MakeError(ErrorCode::kFormat, path.string() + ": not valid JSON");
+  return doc;
+}
+
+json Matrix(const Eigen::Matrix4d& m) {
+  json rows = json::array();
+  for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+  return rows;
+}
+
+segment::Bone BoneFromName(std::string_view name) {
+  for (segment::Bone b : {segment::Bone::kTibia, segment::Bone::kFibula, segment::Bone::kTalus}) {
+    if (segment::BoneName(b) == name) return b;
+  }
+  return segment::Bone::kOther;
+}
+
+io::FragmentBone ToResultBone(segment::Bone bone) {
+  switch (bone) {
+    case segment::Bone::kTibia: return io::FragmentBone::kTibia;
+    case segment::Bone::kFibula: return io::FragmentBone::kFibula;
+    case segment::Bone::kTalus: return io::FragmentBone::kTalus;
+    case segment::Bone::kOther: break;
+  }
+  return io::FragmentBone::kOther;
+}
+
+// The intact scan's tibia: its base region (the segmentation's proximal
+// tibial piece), else its largest tibial region.
+const RegionSurface* IntactTibia(const SegmentStageResult& intact) {
+  const RegionSurface* best = nullptr;
+  for (const RegionSurface& r : intact.regions) {
+    if (r.region.bone != segment::Bone::kTibia) continue;
+    if (r.region.base) return &r;
+    if (best == nullptr || r.region.volume_mm3 > best->region.volume_mm3) best = &r;
+  }
+  return best;
+}
+
+void AddTimings(CaseState& state, const std::vector<std::pair<std::string, double>>& timings,
+                std::string_view prefix) {
+  for (const auto& [name, s] : timings) state.timings_s[std::string(prefix) + name] += s;
+}
+
+// Index into state.fragments of the solver's base: the requested id, else
+// the segmentation's base.
+Result<int> BaseIndex(const ReconstructOptions& options, const CaseState& state) {
+  for (size_t i = 0; i < state.fragments.size(); ++i) {
+    const CaseFragment& f = state.fragments[i];
+    if (options.base_fragment.empty() ? f.base : f.id == options.base_fragment) {
+      if (f.bone != segment::Bone::kTibia) {
+        return MakeError(ErrorCode::kInvalidArgument,
+                         "base fragment " + f.id + " is the " + std::string(segment::BoneName(f.bone)) +
+                             ", not a tibial fragment");
+      }
+      return static_cast<int>(i);
+    }
+  }
+  if (!options.base_fragment.empty()) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "base fragment " + options.base_fragment + " is not among the segmented fragments");
+  }
+  return MakeError(ErrorCode::kNotFound, "the segmentation found no base (proximal tibial) fragment");
+}
+
+std::vector<uint8_t> OuterFacesOf(const CaseState& state, int index) {
+  if (!state.classes || index >= static_cast<int>(state.classes->fragments.size())) return {};
+  return state.classes->fragments[index].OuterFaces();
+}
+
+json SolveFragmentJson(const solve::FragmentSolveResult& f) {
+  return {{"id", f.id},
+          {"status", std::string(solve::FragmentStatusName(f.status))},
+          {"transform", Matrix(f.transform.ToMatrix4())},
+          {"why_unplaced", f.why_unplaced},
+          {"fixed", f.fixed},
+          {"from_initial_pose", f.from_initial_pose},
+          {"placement_rank", f.placement_rank},
+          {"alignment_error_mm", f.alignment_error_mm},
+          {"points", {{"outer_vertices", f.outer_vertices}, {"sampled", f.sampled_points},
+                      {"descriptors", f.descriptor_points}, {"matched", f.matched_points},
+                      {"unmatched", f.unmatched_points}}},
+          {"search", {{"initial_correspondences", f.initial_correspondences},
+                      {"candidate_correspondences", f.candidate_correspondences},
+                      {"hypotheses", f.hypotheses}, {"hypotheses_tested", f.hypotheses_tested},
+                      {"rejected_at_stage", f.rejected_at_stage},
+                      {"stage_errors_mm", f.stage_errors_mm}}},
+          {"icp", {{"iterations", f.icp_iterations}, {"stop_reason", f.icp_stop_reason}}},
+          {"seconds", f.seconds}};
+}
+
+Status WriteSolveJson(const solve::SolveResult& s, const fs::path& path) {
+  const solve::TemplateSolveResult& t = s.template_result;
+  json fragments = json::array();
+  for (const auto& f : s.fragments) fragments.push_back(SolveFragmentJson(f));
+  json timings = json::object();
+  for (const auto& step : s.timings) timings[step.step] = step.seconds;
+  const json doc = {
+      {"schema", "fracrecon.solve/v1"},
+      {"template",
+       {{"gamma_mm", t.gamma_mm}, {"coarse_method", t.coarse_method}, {"passed_staged_test", t.passed_staged_test},
+        {"residual_mean_mm", t.residual_mean_mm}, {"residual_rms_mm", t.residual_rms_mm},
+        {"residual_inlier_fraction", t.residual_inlier_fraction},
+        {"intact_to_fractured", Matrix(t.intact_to_fractured)}, {"icp_iterations", t.icp_iterations},
+        {"icp_stop_reason", t.icp_stop_reason}}},
+      {"base", SolveFragmentJson(s.base)},
+      {"fragments", fragments},
+      {"global_alignment",
+       {{"ran", s.global.ran}, {"iterations", s.global.iterations}, {"stop_reason", s.global.stop_reason},
+        {"error_before_mm", s.global.error_before_mm}, {"error_mm", s.global.error_mm},
+        {"penetrating_points_before", s.global.penetrating_points_before},
+        {"penetrating_points_after", s.global.penetrating_points_after}}},
+      {"global_alignment_error_mm", s.global_alignment_error_mm},
+      {"timings_s", timings},
+      {"total_s", s.total_seconds}};
+  return WriteJson(doc, path);
+}
+
+io::SeriesInfo SeriesInfoOf(const CtInput& ct) {
+  const ImageGeometry& g = ct.volume.geometry;
+  io::SeriesInfo info;
+  if (!ct.series_instance_uid.empty()) info.series_instance_uid = ct.series_instance_uid;
+  info.dimensions = std::array<int64_t, 3>{g.size.x(), g.size.y(), g.size.z()};
+  info.spacing_mm = g.spacing_mm;
+  info.slices = ct.slices > 0 ? ct.slices : g.size.z();
+  return info;
+}
+
+}  // namespace
+
+Status RunIngestStage(const ReconstructRequest& request, CaseState& state, const Progress& progress) {
+  const auto t0 = Clock::now();
+  progress.Report(0.0, "reading the fractured series");
+  auto fractured = LoadCt(request.fractured, {.series_instance_uid = request.fractured_series_uid});
+  if (!fractured.ok()) {
+    return MakeError(fractured.error().code, "fractured series: " + fractured.error().message);
+  }
+  FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("ingest"));
+  progress.Report(0.5, "reading the intact series");
+  auto intact = LoadCt(request.intact, {.series_instance_uid = request.intact_series_uid});
+  if (!intact.ok()) return MakeError(intact.error().code, "intact series: " + intact.error().message);
+  for (const auto& w : fractured->warnings) state.warnings.push_back("fractured series: " + w);
+  for (const auto& w : intact->warnings) state.warnings.push_back("intact series: " + w);
+  state.fractured = std::move(fractured).value();
+  state.intact = std::move(intact).value();
+  state.timings_s["ingest"] = SecondsSince(t0);
+  progress.Report(1.0, "both series read");
+  return {};
+}
+
+Status RunSegmentStageOnCase(const ReconstructOptions& options, CaseState& state, const fs::path& out_dir,
+                             const Progress& progress) {
+  if (!state.fractured || !state.intact) {
+    return MakeError(ErrorCode::kInternal, "segment: the series were not read (run ingest first)");
+  }
+  FRACRECON_ASSIGN_OR_RETURN(SegmentStageResult fractured,
+                             RunSegmentStage(state.fractured->volume, options.segment, progress.Sub(0.0, 0.65)));
+  AddTimings(state, fractured.timings_s, "");
+  for (const auto& w : fractured.segmentation.warnings) state.warnings.push_back("fractured segmentation: " + w);
+  FRACRECON_RETURN_IF_ERROR(WriteSegmentStage(
+      fractured, state.fractured->volume,
+      {.path = "", .source = state.fractured->source, .series_instance_uid = state.fractured->series_instance_uid},
+      out_dir));
+  state.fragments.clear();
+  for (RegionSurface& r : fractured.regions) {
+    state.fragments.push_back({.id = r.id, .label = r.region.label, .bone = r.region.bone, .base = r.region.base,
+                               .volume_mm3 = r.region.volume_mm3, .mesh = std::move(r.surface.mesh)});
+  }
+  const bool has_tibia = std::any_of(state.fragments.begin(), state.fragments.end(),
+                                     [](const CaseFragment& f) { return f.bone == segment::Bone::kTibia; });
+  if (!has_tibia) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "fractured series: the segmentation found no tibial bone (is this a CT of the ankle?)");
+  }
+  FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segment"));
+
+  FRACRECON_ASSIGN_OR_RETURN(SegmentStageResult intact,
+                             RunSegmentStage(state.intact->volume, options.segment, progress.Sub(0.65, 0.98)));
+  AddTimings(state, intact.timings_s, "intact_");
+  const RegionSurface* tibia = IntactTibia(intact);
+  if (tibia == nullptr) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "intact series: the segmentation found no tibia (is this the contralateral ankle?)");
+  }
+  FRACRECON_RETURN_IF_ERROR(CreateDirectory(out_dir / "intact"));
+  FRACRECON_RETURN_IF_ERROR(io::WriteStl(tibia->surface.mesh, out_dir / "intact" / "tibia.stl"));
+  const json intact_doc = {{"schema", "fracrecon.intact/v1"},
+                           {"series_instance_uid", state.intact->series_instance_uid},
+                           {"tibia",
+                            {{"label", tibia->region.label},
+                             {"volume_mm3", tibia->region.volume_mm3},
+                             {"mesh_volume_mm3", tibia->surface.volume_mm3},
+                             {"area_mm2", tibia->surface.area_mm2},
+                             {"closed", tibia->surface.closed},
+                             {"surface", "intact/tibia.stl"}}},
+                           {"regions", intact.regions.size()}};
+  FRACRECON_RETURN_IF_ERROR(WriteJson(intact_doc, out_dir / "intact" / "segment.json"));
+  state.intact_tibia = tibia->surface.mesh;
+  progress.Report(1.0, std::to_string(state.fragments.size()) + " regions segmented");
+  return {};
+}
+
+Status RunClassifyStage(const ReconstructOptions& options, CaseState& state, const fs::path& out_dir,
+                        const Progress& progress) {
+  if (!state.fractured || state.fragments.empty()) {
+    return MakeError(ErrorCode::kInternal, "classify: no fragments (run segment first)");
+  }
+  const auto t0 = Clock::now();
+  classify::ClassifyInput input;
+  input.fractured_ct = &state.fractured->volume;
+  for (const CaseFragment& f : state.fragments) input.fragments.push_back(&f.mesh);
+  if (state.intact && state.intact_tibia) {
+    input.intact_ct = &state.intact->volume;
+    input.intact_surface = &*state.intact_tibia;
+  }
+  FRACRECON_ASSIGN_OR_RETURN(classify::ClassifyResult classes,
+                             classify::ClassifyFragments(input, options.classify, progress.Sub(0.0, 0.9)));
+  if (classes.fragments.size() != state.fragments.size()) {
+    return MakeError(ErrorCode::kInternal, "classify: result count differs from the fragment count");
+  }
+  FRACRECON_RETURN_IF_ERROR(CreateDirectory(out_dir / "classes"));
+  json fragments = json::array();
+  for (size_t i = 0; i < state.fragments.size(); ++i) {
+    const CaseFragment& f = state.fragments[i];
+    const classify::FragmentClasses& c = classes.fragments[i];
+    std::vector<int> values;
+    values.reserve(c.face_class.size());
+    for (SurfaceClass k : c.face_class) values.push_back(static_cast<int>(k));
+    FRACRECON_RETURN_IF_ERROR(io::WritePly(f.mesh, values, out_dir / "classes" / (f.id + ".ply")));
+    const int patches = c.face_patch.empty() ? 0 : *std::max_element(c.face_patch.begin(), c.face_patch.end()) + 1;
+    fragments.push_back({{"id", f.id},
+                         {"patches", patches},
+                         {"area_mm2",
+                          {{"periosteal", c.periosteal_mm2}, {"fracture", c.fracture_mm2},
+                           {"articular", c.articular_mm2}, {"total", c.total_mm2}}},
+                         {"classes", "classes/" + f.id + ".ply"}});
+  }
+  FRACRECON_RETURN_IF_ERROR(
+      WriteJson({{"schema", "fracrecon.classes/v1"}, {"fragments", fragments}}, out_dir / "classes.json"));
+  AddTimings(state, classes.timings_s, "");
+  const double seconds = SecondsSince(t0);
+  if (state.timings_s.count("classify") == 0) state.timings_s["classify"] = seconds;
+  state.classes = std::move(classes);
+  progress.Report(1.0, "surfaces classified");
+  return {};
+}
+
+Status RunSolveStage(const ReconstructOptions& options, CaseState& state, const fs::path& out_dir,
+                     const Progress& progress) {
+  if (!state.intact_tibia || state.fragments.empty()) {
+    return MakeError(ErrorCode::kInternal, "solve: no fragments or no intact tibia (run segment first)");
+  }
+  const auto t0 = Clock::now();
+  FRACRECON_ASSIGN_OR_RETURN(state.base_index, BaseIndex(options, state));
+  solve::SolveInput input;
+  input.intact = *state.intact_tibia;
+  input.mirror_intact = options.mirror_intact;
+  input.seed = options.seed;
+  const CaseFragment& base = state.fragments[state.base_index];
+  input.base.id = base.id;
+  input.base.mesh = base.mesh;
+  input.base.outer_faces = OuterFacesOf(state, state.base_index);
+  state.solved_fragments.clear();
+  for (size_t i = 0; i < state.fragments.size(); ++i) {
+    const CaseFragment& f = state.fragments[i];
+    // Fibula and talus are whole, unmoved bones: not pieces of the puzzle.
+    if (static_cast<int>(i) == state.base_index || f.bone != segment::Bone::kTibia) continue;
+    solve::FragmentInput& in = input.fragments.emplace_back();
+    in.id = f.id;
+    in.mesh = f.mesh;
+    in.outer_faces = OuterFacesOf(state, static_cast<int>(i));
+    state.solved_fragments.push_back(static_cast<int>(i));
+  }
+  FRACRECON_ASSIGN_OR_RETURN(solve::SolveResult solution,
+                             solve::Solve(input, options.solve, progress.Sub(0.0, 0.95)));
+  FRACRECON_RETURN_IF_ERROR(io::WriteStl(solution.template_result.mesh, out_dir / "template.stl"));
+  FRACRECON_RETURN_IF_ERROR(WriteSolveJson(solution, out_dir / "solve.json"));
+  state.solution = std::move(solution);
+  state.timings_s["solve"] = SecondsSince(t0);
+  progress.Report(1.0, "fragments placed");
+  return {};
+}
+
+Status RunAnalyzeStage(const ReconstructOptions& options, CaseState& state, const fs::path& out_dir,
+                       const Progress& progress) {
+  if (!state.solution) return MakeError(ErrorCode::kInternal, "analyze: nothing solved (run solve first)");
+  const auto t0 = Clock::now();
+  const solve::SolveResult& solution = *state.solution;
+  analyze::AnalyzeInput input;
+  input.solve = &solution;
+  input.engine_version = options.engine_version;
+  if (state.fractured && state.intact) {
+    input.inputs = io::ResultInputs{.fractured = SeriesInfoOf(*state.fractured), .intact = SeriesInfoOf(*state.intact)};
+  }
+  std::vector<const solve::FragmentSolveResult*> solved(state.fragments.size(), nullptr);
+  solved[state.base_index] = &solution.base;
+  for (size_t k = 0; k < state.solved_fragments.size(); ++k) solved[state.solved_fragments[k]] = &solution.fragments[k];
+  for (size_t i = 0; i < state.fragments.size(); ++i) {
+    const CaseFragment& f = state.fragments[i];
+    analyze::AnalyzeFragment a;
+    a.id = f.id;
+    a.label = f.label;
+    a.bone = ToResultBone(f.bone);
+    a.mesh = &f.mesh;
+    if (state.classes) a.face_class = state.classes->fragments[i].face_class;
+    a.solve = solved[i];
+    input.fragments.push_back(std::move(a));
+  }
+  input.timings_s = state.timings_s;
+  FRACRECON_ASSIGN_OR_RETURN(io::ReconstructionResult result, analyze::Analyze(input, options.analyze));
+
+  FRACRECON_RETURN_IF_ERROR(analyze::WriteResultDirectory(
+      input, result, out_dir, {.title = "fracrecon reconstruction", .extra_warnings = state.warnings}));
+  state.timings_s["analyze"] = SecondsSince(t0);
+  state.result = std::move(result);
+  progress.Report(1.0, "analysis written");
+  return {};
+}
+
+Status LoadSegmentArtifacts(const fs::path& out_dir, CaseState& state) {
+  FRACRECON_ASSIGN_OR_RETURN(json doc, ReadJson(out_dir / "segment.json"));
+  if (!doc.contains("fragments") || !doc["fragments"].is_array()) {
+    return MakeError(ErrorCode::kFormat, (out_dir / "segment.json").string() + ": no fragments array");
+  }
+  std::vector<CaseFragment> fragments;
+  for (const json& r : doc["fragments"]) {
+    CaseFragment f;
+    f.id = r.value("id", "");
+    f.label = r.value("label", 0);
+    f.bone = BoneFromName(r.value("bone", "other"));
+    f.base = r.value("base", false);
+    f.volume_mm3 = r.value("volume_mm3", 0.0);
+    FRACRECON_ASSIGN_OR_RETURN(f.mesh, io::ReadStl(out_dir / "fragments" / (f.id + ".stl")));
+    fragments.push_back(std::move(f));
+  }
+  FRACRECON_ASSIGN_OR_RETURN(Mesh tibia, io::ReadStl(out_dir / "intact" / "tibia.stl"));
+  state.fragments = std::move(fragments);
+  state.intact_tibia = std::move(tibia);
+  return {};
+}
+
+Status LoadClassifyArtifacts(const fs::path& out_dir, CaseState& state) {
+  classify::ClassifyResult classes;
+  for (const CaseFragment& f : state.fragments) {
+    FRACRECON_ASSIGN_OR_RETURN(io::PlyData ply, io::ReadPly(out_dir / "classes" / (f.id + ".ply")));
+    if (ply.face_values.size() != static_cast<size_t>(f.mesh.triangles.rows())) {
+      return MakeError(ErrorCode::kInconsistent, (out_dir / "classes" / (f.id + ".ply")).string() +
+                                                     ": face count differs from fragments/" + f.id + ".stl");
+    }
+    classify::FragmentClasses c;
+    for (size_t t = 0; t < ply.face_values.size(); ++t) {
+      const int v = ply.face_values[t];
+      if (v < 0 || v >= kSurfaceClassCount) {
+        return MakeError(ErrorCode::kFormat, (out_dir / "classes" / (f.id + ".ply")).string() + ": face " +
+                                                 std::to_string(t) + " has class " + std::to_string(v));
+      }
+      c.face_class.push_back(static_cast<SurfaceClass>(v));
+    }
+    classify::SumClassAreas(f.mesh, c);
+    classes.fragments.push_back(std::move(c));
+  }
+  state.classes = std::move(classes);
+  return {};
+}
+
+Result<io::ReconstructionResult> Reconstruct(const ReconstructRequest& request, const ReconstructOptions& options,
+                                             const fs::path& out_dir, const Progress& progress,
+                                             CaseState* state_out) {
+  FRACRECON_RETURN_IF_ERROR(CreateDirectory(out_dir));
+  CaseState local;
+  CaseState& state = state_out != nullptr ? *state_out : local;
+  // Stage weights: rough shares of the wall time on a clinical case.
+  FRACRECON_RETURN_IF_ERROR(RunIngestStage(request, state, progress.Sub(0.0, 0.05)));
+  FRACRECON_RETURN_IF_ERROR(RunSegmentStageOnCase(options, state, out_dir, progress.Sub(0.05, 0.5)));
+  FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("reconstruct"));
+  FRACRECON_RETURN_IF_ERROR(RunClassifyStage(options, state, out_dir, progress.Sub(0.5, 0.6)));
+  FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("reconstruct"));
+  FRACRECON_RETURN_IF_ERROR(RunSolveStage(options, state, out_dir, progress.Sub(0.6, 0.95)));
+  FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("reconstruct"));
+  FRACRECON_RETURN_IF_ERROR(RunAnalyzeStage(options, state, out_dir, progress.Sub(0.95, 1.0)));
+  return *state.result;
+}
+
+}  // namespace fracrecon::pipeline

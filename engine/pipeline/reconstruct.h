@@ -1,0 +1,107 @@
+// The whole reconstruction of one case as a sequence of stages over a
+// CaseState: ingest -> segment (+ surfaces) -> classify (partition +
+// classification) -> solve -> analyze. Each stage fills its part of the
+// state and writes its artifacts into the result directory (ARCHITECTURE §4);
+// `Reconstruct` runs them all. The service runs the same stage functions one
+// job step at a time (server/core/stages.cc), so the CLI and a job produce the
+// same directory.
+//
+// Artifacts beyond the contract's files, for resuming and for people:
+//   segment.json, classes.json, classes/<id>.ply (face attribute "class"),
+//   intact/segment.json and intact/tibia.stl (the intact tibia, intact frame),
+//   solve.json (per fragment: status, transform, why unplaced, search figures).
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "engine/analyze/analyze.h"
+#include "engine/classify/classify.h"
+#include "engine/core/mesh.h"
+#include "engine/core/progress.h"
+#include "engine/core/result.h"
+#include "engine/io/result_io.h"
+#include "engine/pipeline/ct_input.h"
+#include "engine/pipeline/segment_stage.h"
+#include "engine/solve/solve.h"
+
+namespace fracrecon::pipeline {
+
+struct ReconstructRequest {
+  std::filesystem::path fractured = {};   // DICOM directory or NIfTI file
+  std::filesystem::path intact = {};      // the contralateral limb
+  std::string fractured_series_uid = {};  // DICOM: which series when a directory holds several
+  std::string intact_series_uid = {};
+};
+
+struct ReconstructOptions {
+  SegmentStageOptions segment;  // both scans
+  classify::ClassifyOptions classify;
+  solve::SolveOptions solve;
+  analyze::AnalyzeOptions analyze;
+  // The intact scan is the other side and is mirrored; false only when it is
+  // already the fractured side's shape (exact-mirror phantoms, tests).
+  bool mirror_intact = true;
+  uint64_t seed = 1;  // the solver's random choices
+  // Manual hook: the base fragment's id ("F3"); empty = the segmentation's
+  // choice (the proximal tibial shaft piece, F1).
+  std::string base_fragment;
+  std::string engine_version;
+};
+
+// One region of the fractured scan as the later stages see it.
+struct CaseFragment {
+  std::string id;  // "F1".. as in segment.json (F1 = segmentation's base)
+  int label = 0;   // value in labels.nii.gz
+  segment::Bone bone = segment::Bone::kOther;
+  bool base = false;
+  double volume_mm3 = 0.0;  // from voxels
+  Mesh mesh;                // fractured position, LPS mm
+};
+
+struct CaseState {
+  std::optional<CtInput> fractured;
+  std::optional<CtInput> intact;
+  std::vector<CaseFragment> fragments;  // segment order (label order)
+  std::optional<Mesh> intact_tibia;     // intact scan frame
+  std::optional<classify::ClassifyResult> classes;  // per fragment, same order as `fragments`
+  std::optional<solve::SolveResult> solution;
+  std::vector<int> solved_fragments;    // indices into `fragments` of SolveResult::fragments, in order
+  int base_index = -1;                  // index into `fragments` of the solver's base
+  std::optional<io::ReconstructionResult> result;
+  std::map<std::string, double> timings_s;  // per stage (ingest, segment, surface, partition, ...)
+  std::vector<std::string> warnings;        // for the report and the terminal
+};
+
+// Reads both series.
+Status RunIngestStage(const ReconstructRequest& request, CaseState& state, const Progress& progress = {});
+// Segments both scans; writes labels.nii.gz, fragments/<id>.stl, segment.json
+// and intact/. Fails when the fractured scan has no tibia or the intact scan none.
+Status RunSegmentStageOnCase(const ReconstructOptions& options, CaseState& state,
+                             const std::filesystem::path& out_dir, const Progress& progress = {});
+// Partitions and classifies every fragment surface; writes classes/ and classes.json.
+Status RunClassifyStage(const ReconstructOptions& options, CaseState& state, const std::filesystem::path& out_dir,
+                        const Progress& progress = {});
+// Puzzle solving of the tibial fragments on the mirrored intact tibia; writes
+// template.stl and solve.json.
+Status RunSolveStage(const ReconstructOptions& options, CaseState& state, const std::filesystem::path& out_dir,
+                     const Progress& progress = {});
+// Severity analysis; writes reduced/<id>.stl, result.json and report.html.
+Status RunAnalyzeStage(const ReconstructOptions& options, CaseState& state, const std::filesystem::path& out_dir,
+                       const Progress& progress = {});
+
+// Rebuilds the state a later stage needs from an earlier run's artifacts
+// (after a restart): fragments and the intact tibia from segment.json and the
+// STL files; classes from classes/*.ply. kNotFound when the artifacts are absent.
+Status LoadSegmentArtifacts(const std::filesystem::path& out_dir, CaseState& state);
+Status LoadClassifyArtifacts(const std::filesystem::path& out_dir, CaseState& state);
+
+// All stages in order. The CT must fit in memory; `out_dir` is created.
+Result<io::ReconstructionResult> Reconstruct(const ReconstructRequest& request, const ReconstructOptions& options,
+                                             const std::filesystem::path& out_dir, const Progress& progress = {},
+                                             CaseState* state_out = nullptr);
+
+}  // namespace fracrecon::pipeline
