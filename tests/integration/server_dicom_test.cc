@@ -27,43 +27,18 @@
 #include "server/core/sqlite_job_store.h"
 #include "server/core/stages.h"
 #include "server/dicom/dicom_receiver.h"
+#include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
 namespace fracrecon::server {
 namespace {
 
 namespace fs = std::filesystem;
+using fracrecon::testing::TubePhantom;
+using fracrecon::testing::ReadFile;
 using namespace std::chrono_literals;
 
 constexpr char kPatientMarker[] = "LEAKMARKER^Secret";
-
-Volume TubePhantom() {
-  ImageGeometry g;
-  g.size = {40, 40, 24};
-  g.spacing_mm = {0.8, 0.8, 0.8};
-  g.origin_mm = {-16, -16, 0};
-  Volume v(g, -1000);
-  for (int k = 0; k < g.size.z(); ++k) {
-    for (int j = 0; j < g.size.y(); ++j) {
-      for (int i = 0; i < g.size.x(); ++i) {
-        const double x = (i - 19.5) * 0.8, y = (j - 19.5) * 0.8;
-        const double r = std::sqrt(x * x + y * y);
-        int16_t hu = r < 15.0 ? 40 : -1000;
-        if (r < 8.0) hu = 1400;
-        if (r < 6.0) hu = 300;
-        v.at(i, j, k) = hu;
-      }
-    }
-  }
-  return v;
-}
-
-std::string ReadFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 // A port the kernel just handed out on loopback (closed again for the receiver;
 // DCMTK cannot report an ephemeral port it bound itself).

@@ -26,18 +26,15 @@
 #include "server/core/sha256.h"
 #include "server/core/sqlite_job_store.h"
 #include "server/core/stages.h"
+#include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
 namespace fracrecon::server {
 namespace {
 
 namespace fs = std::filesystem;
+using fracrecon::testing::ReadFile;
 using namespace std::chrono_literals;
-
-std::string ReadFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-}
 
 class ServerGrpcTest : public ::testing::Test {
  protected:

@@ -29,47 +29,20 @@
 #include "server/core/sqlite_job_store.h"
 #include "server/core/stages.h"
 #include "server/core/token_store.h"
+#include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
 namespace fracrecon::server {
 namespace {
 
 namespace fs = std::filesystem;
+using fracrecon::testing::TubePhantom;
+using fracrecon::testing::ReadFile;
 namespace asio = boost::asio;
 namespace beast = boost::beast;
 namespace http = beast::http;
 using tcp = asio::ip::tcp;
 using nlohmann::json;
-
-// A bone-like tube along z (cortex 1400 HU, cancellous 300 HU, soft tissue
-// 40 HU), 40 x 40 x 24 voxels of 0.8 mm.
-Volume TubePhantom() {
-  ImageGeometry g;
-  g.size = {40, 40, 24};
-  g.spacing_mm = {0.8, 0.8, 0.8};
-  g.origin_mm = {-16, -16, 0};
-  Volume v(g, -1000);
-  for (int k = 0; k < g.size.z(); ++k) {
-    for (int j = 0; j < g.size.y(); ++j) {
-      for (int i = 0; i < g.size.x(); ++i) {
-        const double x = (i - 19.5) * 0.8, y = (j - 19.5) * 0.8;
-        const double r = std::sqrt(x * x + y * y);
-        int16_t hu = r < 15.0 ? 40 : -1000;
-        if (r < 8.0) hu = 1400;
-        if (r < 6.0) hu = 300;
-        v.at(i, j, k) = hu;
-      }
-    }
-  }
-  return v;
-}
-
-std::string ReadFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 // int64 fields are strings in the Protobuf JSON mapping.
 int64_t Int(const json& value) {

@@ -30,24 +30,19 @@
 #include "server/core/sqlite_job_store.h"
 #include "server/core/stages.h"
 #include "server/core/token_store.h"
+#include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
 namespace fracrecon::server {
 namespace {
 
 namespace fs = std::filesystem;
+using fracrecon::testing::ReadFile;
 namespace asio = boost::asio;
 namespace beast = boost::beast;
 namespace http = beast::http;
 using tcp = asio::ip::tcp;
 using namespace std::chrono_literals;
-
-std::string ReadFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 // A self-signed P-256 certificate for localhost / 127.0.0.1, valid for a day.
 void WriteSelfSignedCertificate(const fs::path& cert_file, const fs::path& key_file) {
