@@ -22,6 +22,7 @@
 #include "engine/io/nifti_io.h"
 #include "engine/phantom/mesh_sdf.h"
 #include "engine/phantom/phantom.h"
+#include "engine/evaluate/fragment_matching.h"
 #include "engine/pipeline/ct_input.h"
 #include "engine/pipeline/segment_stage.h"
 #include "engine/solve/kd_tree.h"
@@ -46,28 +47,18 @@ struct FragmentScore {
 // For each reference label over min_mm3, the predicted label overlapping it
 // most, and their Dice.
 std::vector<FragmentScore> ScoreAgainst(const LabelVolume& predicted, const LabelVolume& truth, double min_mm3) {
-  std::map<int, int64_t> truth_count, predicted_count;
-  std::map<std::pair<int, int>, int64_t> overlap;
-  for (size_t i = 0; i < truth.voxels.size(); ++i) {
-    const int t = truth.voxels[i], p = predicted.voxels[i];
-    if (t) ++truth_count[t];
-    if (p) ++predicted_count[p];
-    if (t && p) ++overlap[{t, p}];
+  std::vector<FragmentScore> scores;
+  auto counts = evaluate::CountLabelPairs(truth, predicted);
+  if (!counts.ok()) {
+    std::fprintf(stderr, "bench_segment: %s\n", counts.error().ToString().c_str());
+    return scores;
   }
   const double voxel_mm3 = truth.geometry.spacing_mm.prod();
-  std::vector<FragmentScore> scores;
-  for (const auto& [t, n] : truth_count) {
-    if (n * voxel_mm3 < min_mm3) continue;
-    FragmentScore s{t, n * voxel_mm3, 0, 0.0};
-    for (const auto& [key, both] : overlap) {
-      if (key.first != t) continue;
-      const double dice = 2.0 * both / static_cast<double>(n + predicted_count[key.second]);
-      if (dice > s.dice) {
-        s.dice = dice;
-        s.predicted_label = key.second;
-      }
-    }
-    scores.push_back(s);
+  for (const int t : counts->truth_labels) {
+    const double truth_mm3 = static_cast<double>(counts->TruthVoxels(t)) * voxel_mm3;
+    if (truth_mm3 < min_mm3) continue;
+    const auto [p, dice] = counts->BestMatch(t);
+    scores.push_back({t, truth_mm3, p, dice});
   }
   return scores;
 }
@@ -169,28 +160,13 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
   // Voxel overlaps between truth and predicted labels.
   const LabelVolume& truth = c->fractured_labels;
   const LabelVolume& predicted = result->segmentation.labels;
-  std::map<int, int64_t> truth_count, predicted_count;
-  std::map<std::pair<int, int>, int64_t> overlap;
-  for (size_t i = 0; i < truth.voxels.size(); ++i) {
-    const int t = truth.voxels[i], p = predicted.voxels[i];
-    if (t) ++truth_count[t];
-    if (p) ++predicted_count[p];
-    if (t && p) ++overlap[{t, p}];
+  auto counted = evaluate::CountLabelPairs(truth, predicted);
+  if (!counted.ok()) {
+    std::fprintf(stderr, "bench_segment: %s\n", counted.error().ToString().c_str());
+    return 1;
   }
+  const evaluate::LabelPairCounts& counts = *counted;
   const double voxel_mm3 = g.spacing_mm.prod();
-  auto dice_of = [&](int t, int p) {
-    const auto it = overlap.find({t, p});
-    return it == overlap.end() ? 0.0 : 2.0 * it->second / static_cast<double>(truth_count[t] + predicted_count[p]);
-  };
-  auto best_of = [&](int t) {
-    int best = 0;
-    double best_dice = 0;
-    for (const auto& [p, n] : predicted_count) {
-      const double d = dice_of(t, p);
-      if (d > best_dice) best_dice = d, best = p;
-    }
-    return best;
-  };
   auto region_of = [&](int p) -> const pipeline::RegionSurface* {
     for (const auto& r : result->regions)
       if (r.region.label == p) return &r;
@@ -201,12 +177,13 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
   const double half_voxel = 0.5 * g.spacing_mm.minCoeff();
   for (size_t f = 0; f < c->truth.fragments.size(); ++f) {
     const auto& tf = c->truth.fragments[f];
-    if (tf.missing || tf.label == 0 || truth_count[tf.label] == 0) continue;
+    if (tf.missing || tf.label == 0 || counts.TruthVoxels(tf.label) == 0) continue;
     ++truth_tibial;
-    const int p = best_of(tf.label);
-    const double dice = p ? dice_of(tf.label, p) : 0.0;
-    const double truth_mm3 = static_cast<double>(truth_count[tf.label]) * voxel_mm3;
-    const double volume_error = p ? (static_cast<double>(predicted_count[p]) / truth_count[tf.label] - 1.0) : -1.0;
+    const auto [p, dice] = counts.BestMatch(tf.label);
+    const double truth_mm3 = static_cast<double>(counts.TruthVoxels(tf.label)) * voxel_mm3;
+    const double volume_error =
+        p ? (static_cast<double>(counts.PredictedVoxels(p)) / static_cast<double>(counts.TruthVoxels(tf.label)) - 1.0)
+          : -1.0;
     double distance = -1;
     const pipeline::RegionSurface* region = p ? region_of(p) : nullptr;
     if (region && region->surface.mesh.VertexCount() > 0) {
@@ -229,16 +206,17 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
   // bone is tibial or also holds 10 % of a tibial fragment.
   int merges = 0;
   for (const auto& bone : c->truth.other_bones) {
-    const int p = best_of(bone.label);
+    const auto [p, bone_dice] = counts.BestMatch(bone.label);
     const pipeline::RegionSurface* region = p ? region_of(p) : nullptr;
     bool merged = region && region->region.bone == segment::Bone::kTibia;
     for (const auto& tf : c->truth.fragments) {
-      if (tf.label == 0 || truth_count[tf.label] == 0 || !p) continue;
-      const auto it = overlap.find({tf.label, p});
-      if (it != overlap.end() && it->second > 0.1 * truth_count[tf.label]) merged = true;
+      if (tf.label == 0 || counts.TruthVoxels(tf.label) == 0 || !p) continue;
+      if (static_cast<double>(counts.Both(tf.label, p)) > 0.1 * static_cast<double>(counts.TruthVoxels(tf.label))) {
+        merged = true;
+      }
     }
     merges += merged;
-    std::printf("  %-6s -> %-3s Dice %.3f%s\n", bone.name.c_str(), region ? region->id.c_str() : "-", p ? dice_of(bone.label, p) : 0.0,
+    std::printf("  %-6s -> %-3s Dice %.3f%s\n", bone.name.c_str(), region ? region->id.c_str() : "-", bone_dice,
                 merged ? "  MERGED with tibia" : "");
   }
   if (g_verbose) {
@@ -248,8 +226,10 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
     for (const auto& r : result->regions) {
       std::printf("  %-3s %-6s %8.0f mm3 holds truth:", r.id.c_str(), std::string(segment::BoneName(r.region.bone)).c_str(),
                   r.region.volume_mm3);
-      for (const auto& [key, both] : overlap)
-        if (key.second == r.region.label && both * 20 > predicted_count[key.second]) std::printf(" %d:%lld", key.first, static_cast<long long>(both));
+      for (const int t : counts.truth_labels) {
+        const int64_t both = counts.Both(t, r.region.label);
+        if (both * 20 > counts.PredictedVoxels(r.region.label)) std::printf(" %d:%lld", t, static_cast<long long>(both));
+      }
       std::printf("\n");
     }
   }

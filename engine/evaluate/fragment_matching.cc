@@ -1,5 +1,6 @@
 #include "engine/evaluate/fragment_matching.h"
 
+#include <algorithm>
 #include <set>
 #include <string>
 
@@ -71,6 +72,65 @@ Result<LabelOverlap> CountLabelOverlap(const LabelVolume& truth, const std::vect
   for (int t = 0; t < t_count; ++t) out.truth_voxels[t] = full.row(t).sum();
   for (int p = 0; p < p_count; ++p) out.predicted_voxels[p] = full.col(p).sum();
   return out;
+}
+
+namespace {
+
+std::vector<int> DistinctNonZero(const LabelVolume& labels) {
+  std::vector<uint8_t> seen(65536, 0);
+  for (const uint16_t v : labels.voxels) seen[v] = 1;
+  std::vector<int> out;
+  for (int v = 1; v < 65536; ++v) {
+    if (seen[static_cast<size_t>(v)] != 0) out.push_back(v);
+  }
+  return out;
+}
+
+int IndexOf(const std::vector<int>& sorted, int label) {
+  const auto it = std::lower_bound(sorted.begin(), sorted.end(), label);
+  return it != sorted.end() && *it == label ? static_cast<int>(it - sorted.begin()) : -1;
+}
+
+}  // namespace
+
+Result<LabelPairCounts> CountLabelPairs(const LabelVolume& truth, const LabelVolume& predicted) {
+  LabelPairCounts out;
+  out.truth_labels = DistinctNonZero(truth);
+  out.predicted_labels = DistinctNonZero(predicted);
+  FRACRECON_ASSIGN_OR_RETURN(out.overlap,
+                             CountLabelOverlap(truth, out.truth_labels, predicted, out.predicted_labels));
+  return out;
+}
+
+int64_t LabelPairCounts::TruthVoxels(int truth_label) const {
+  const int t = IndexOf(truth_labels, truth_label);
+  return t < 0 ? 0 : overlap.truth_voxels[static_cast<size_t>(t)];
+}
+
+int64_t LabelPairCounts::PredictedVoxels(int predicted_label) const {
+  const int p = IndexOf(predicted_labels, predicted_label);
+  return p < 0 ? 0 : overlap.predicted_voxels[static_cast<size_t>(p)];
+}
+
+int64_t LabelPairCounts::Both(int truth_label, int predicted_label) const {
+  const int t = IndexOf(truth_labels, truth_label), p = IndexOf(predicted_labels, predicted_label);
+  return t < 0 || p < 0 ? 0 : overlap.counts(t, p);
+}
+
+double LabelPairCounts::Dice(int truth_label, int predicted_label) const {
+  const int t = IndexOf(truth_labels, truth_label), p = IndexOf(predicted_labels, predicted_label);
+  if (t < 0 || p < 0) return 0.0;
+  const int64_t sum = overlap.truth_voxels[static_cast<size_t>(t)] + overlap.predicted_voxels[static_cast<size_t>(p)];
+  return sum == 0 ? 0.0 : 2.0 * static_cast<double>(overlap.counts(t, p)) / static_cast<double>(sum);
+}
+
+std::pair<int, double> LabelPairCounts::BestMatch(int truth_label) const {
+  std::pair<int, double> best{0, 0.0};
+  for (const int p : predicted_labels) {
+    const double d = Dice(truth_label, p);
+    if (d > best.second) best = {p, d};
+  }
+  return best;
 }
 
 std::vector<int> MatchByOverlap(const LabelOverlap& overlap, double min_overlap_share) {

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -31,6 +32,24 @@ struct LabelOverlap {
 Result<LabelOverlap> CountLabelOverlap(const LabelVolume& truth, const std::vector<int>& truth_labels,
                                        const LabelVolume& predicted,
                                        const std::vector<int>& predicted_labels);
+
+// The overlap of every non-zero label of both volumes, looked up by label
+// value: what a benchmark or test needs to score a segmentation by Dice.
+struct LabelPairCounts {
+  std::vector<int> truth_labels;      // ascending, non-zero
+  std::vector<int> predicted_labels;  // ascending, non-zero
+  LabelOverlap overlap;               // in those orders
+
+  int64_t TruthVoxels(int truth_label) const;          // 0 for an absent label
+  int64_t PredictedVoxels(int predicted_label) const;  // 0 for an absent label
+  int64_t Both(int truth_label, int predicted_label) const;
+  double Dice(int truth_label, int predicted_label) const;  // 0 when either is absent
+  // The predicted label with the highest Dice against `truth_label` and that
+  // Dice; {0, 0} when nothing overlaps.
+  std::pair<int, double> BestMatch(int truth_label) const;
+};
+// Both volumes must hold the same number of voxels.
+Result<LabelPairCounts> CountLabelPairs(const LabelVolume& truth, const LabelVolume& predicted);
 
 // Per true label index: the matched predicted index or -1. A pair is eligible
 // when its overlap is at least min_overlap_share (0..1] of the true voxels;

@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include "engine/evaluate/fragment_matching.h"
 #include "engine/phantom/phantom.h"
 #include "engine/segment/segment.h"
 
@@ -41,23 +42,10 @@ CaseScore ScoreCase(uint64_t seed, int fragments) {
   if (!r.ok()) return score;
   const LabelVolume& truth = c->fractured_labels;
   const LabelVolume& predicted = r->labels;
-  std::map<int, int64_t> truth_count, predicted_count;
-  std::map<std::pair<int, int>, int64_t> overlap;
-  for (size_t i = 0; i < truth.voxels.size(); ++i) {
-    const int t = truth.voxels[i], p = predicted.voxels[i];
-    if (t) ++truth_count[t];
-    if (p) ++predicted_count[p];
-    if (t && p) ++overlap[{t, p}];
-  }
-  auto best = [&](int t) {
-    std::pair<int, double> out{0, 0.0};
-    for (const auto& [key, both] : overlap) {
-      if (key.first != t) continue;
-      const double dice = 2.0 * both / static_cast<double>(truth_count[t] + predicted_count[key.second]);
-      if (dice > out.second) out = {key.second, dice};
-    }
-    return out;
-  };
+  auto counted = evaluate::CountLabelPairs(truth, predicted);
+  EXPECT_TRUE(counted.ok()) << counted.error().ToString();
+  if (!counted.ok()) return score;
+  const evaluate::LabelPairCounts& counts = *counted;
   auto bone_of = [&](int p) {
     for (const auto& region : r->regions)
       if (region.label == p) return region.bone;
@@ -65,19 +53,18 @@ CaseScore ScoreCase(uint64_t seed, int fragments) {
   };
   const double voxel_mm3 = truth.geometry.spacing_mm.prod();
   for (const auto& f : c->truth.fragments) {
-    if (f.missing || f.label == 0 || truth_count[f.label] == 0) continue;
+    if (f.missing || f.label == 0 || counts.TruthVoxels(f.label) == 0) continue;
     ++score.true_tibial;
-    const auto [p, dice] = best(f.label);
+    const auto [p, dice] = counts.BestMatch(f.label);
     score.detail += f.id + " Dice " + std::to_string(dice).substr(0, 5) + "; ";
-    if (static_cast<double>(truth_count[f.label]) * voxel_mm3 > 200.0) score.min_dice = std::min(score.min_dice, dice);
+    if (static_cast<double>(counts.TruthVoxels(f.label)) * voxel_mm3 > 200.0) score.min_dice = std::min(score.min_dice, dice);
   }
   for (const auto& region : r->regions) score.found_tibial += region.bone == segment::Bone::kTibia;
   for (const auto& bone : c->truth.other_bones) {
-    const auto [p, dice] = best(bone.label);
+    const auto [p, dice] = counts.BestMatch(bone.label);
     bool merged = p == 0 || bone_of(p) == segment::Bone::kTibia;
     for (const auto& f : c->truth.fragments) {
-      const auto it = overlap.find({f.label, p});
-      if (f.label != 0 && it != overlap.end() && it->second * 10 > truth_count[f.label]) merged = true;
+      if (f.label != 0 && counts.Both(f.label, p) * 10 > counts.TruthVoxels(f.label)) merged = true;
     }
     score.bone_merges += merged;
     score.detail += bone.name + " Dice " + std::to_string(dice).substr(0, 5) + (merged ? " MERGED; " : "; ");

@@ -37,6 +37,27 @@ TEST(CountLabelOverlap, CountsEveryPairAndTotals) {
   EXPECT_EQ(o->predicted_voxels, (std::vector<int64_t>{36, 72}));
 }
 
+TEST(CountLabelPairs, FindsEveryLabelAndScoresDiceByLabelValue) {
+  LabelVolume truth = Grid(10, 4, 3);
+  LabelVolume pred = Grid(10, 4, 3);
+  Fill(truth, {0, 0, 0}, {5, 4, 3}, 1);   // 60 voxels
+  Fill(truth, {5, 0, 0}, {10, 4, 3}, 2);  // 60 voxels
+  Fill(pred, {0, 0, 0}, {6, 4, 3}, 7);    // 72: 60 of truth 1, 12 of truth 2
+  Fill(pred, {6, 0, 0}, {10, 4, 3}, 9);   // 48: all truth 2
+  auto c = CountLabelPairs(truth, pred);
+  ASSERT_TRUE(c.ok()) << c.error().ToString();
+  EXPECT_EQ(c->truth_labels, (std::vector<int>{1, 2}));
+  EXPECT_EQ(c->predicted_labels, (std::vector<int>{7, 9}));
+  EXPECT_EQ(c->TruthVoxels(2), 60);
+  EXPECT_EQ(c->PredictedVoxels(7), 72);
+  EXPECT_EQ(c->Both(2, 7), 12);
+  EXPECT_EQ(c->Both(1, 9), 0);
+  EXPECT_EQ(c->TruthVoxels(5), 0);  // absent label
+  EXPECT_DOUBLE_EQ(c->Dice(1, 7), 2.0 * 60 / (60 + 72));
+  EXPECT_EQ(c->BestMatch(2), (std::pair<int, double>{9, 2.0 * 48 / (60 + 48)}));
+  EXPECT_EQ(c->BestMatch(5), (std::pair<int, double>{0, 0.0}));
+}
+
 TEST(CountLabelOverlap, RejectsMismatchedInputs) {
   EXPECT_EQ(CountLabelOverlap(Grid(2, 2, 2), {1}, Grid(2, 2, 3), {1}).error().code, ErrorCode::kInconsistent);
   EXPECT_EQ(CountLabelOverlap(Grid(2, 2, 2), {1, 1}, Grid(2, 2, 2), {1}).error().code,
