@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <limits>
 #include <mutex>
 #include <string>
 
@@ -26,6 +27,8 @@ struct ReconstructArgs {
   std::string base;
   uint64_t seed = 1;
   bool no_mirror = false;
+  bool reuse_artifacts = false;
+  bool no_curvature_acceleration = false;
   double sensitivity = segment::SegmentOptions{}.sensitivity;
 };
 
@@ -80,6 +83,25 @@ void PrintSummary(const io::ReconstructionResult& r, const pipeline::CaseState& 
   std::printf("wrote %s/result.json and %s/report.html\n", out.c_str(), out.c_str());
 }
 
+// Solve and analysis again on the segment and classify artifacts an earlier
+// run left in `out_dir` (to try other solver settings without segmenting
+// again). The series are still read: a missing or changed input fails here.
+Result<io::ReconstructionResult> ReconstructFromArtifacts(const pipeline::ReconstructRequest& request,
+                                                          const pipeline::ReconstructOptions& options,
+                                                          const std::string& out_dir, const Progress& progress,
+                                                          pipeline::CaseState& state) {
+  FRACRECON_RETURN_IF_ERROR(pipeline::RunIngestStage(request, state, progress.Sub(0.0, 0.05)));
+  for (auto* load : {&pipeline::LoadSegmentArtifacts, &pipeline::LoadClassifyArtifacts}) {
+    if (auto s = (*load)(out_dir, state); !s.ok()) {
+      return Error{.code = s.error().code,
+                   .message = "--reuse-artifacts: " + s.error().message + " (run once without it first)"};
+    }
+  }
+  FRACRECON_RETURN_IF_ERROR(pipeline::RunSolveStage(options, state, out_dir, progress.Sub(0.05, 0.95)));
+  FRACRECON_RETURN_IF_ERROR(pipeline::RunAnalyzeStage(options, state, out_dir, progress.Sub(0.95, 1.0)));
+  return *state.result;
+}
+
 int RunReconstruct(const ReconstructArgs& args) {
   pipeline::ReconstructRequest request{.fractured = args.fractured,
                                        .intact = args.intact,
@@ -91,10 +113,17 @@ int RunReconstruct(const ReconstructArgs& args) {
   options.seed = args.seed;
   options.base_fragment = args.base;
   options.engine_version = std::string("fracrecon ") + FRACRECON_VERSION;
+  if (args.no_curvature_acceleration) {
+    // The paper's baseline: one curvature bin (uniform sampling) and every
+    // template/fragment pair compared (no curvature gate).
+    options.solve.curvature_bins = 1;
+    options.solve.curvature_pair_tolerance_fraction = std::numeric_limits<double>::max();
+  }
   TerminalProgress terminal;
   const Progress progress([&terminal](double f, std::string_view m) { terminal(f, m); });
   pipeline::CaseState state;
-  auto result = pipeline::Reconstruct(request, options, args.out, progress, &state);
+  auto result = args.reuse_artifacts ? ReconstructFromArtifacts(request, options, args.out, progress, state)
+                                     : pipeline::Reconstruct(request, options, args.out, progress, &state);
   terminal.Finish();
   for (const auto& w : state.warnings) spdlog::warn("{}", w);
   if (!result.ok()) {
@@ -120,6 +149,10 @@ void AddReconstructCommand(CLI::App& app, CommandContext& context) {
   cmd->add_option("--seed", args->seed, "seed of the solver's random choices (same seed, same result)");
   cmd->add_flag("--no-mirror", args->no_mirror,
                 "the intact scan already has the fractured side's shape (do not mirror it)");
+  cmd->add_flag("--reuse-artifacts", args->reuse_artifacts,
+                "reuse the segment and classify artifacts of an earlier run in --out; run solve and analysis only");
+  cmd->add_flag("--no-curvature-acceleration", args->no_curvature_acceleration,
+                "solver without the curvature-histogram biased sampling and pair gate (for timing comparisons)");
   cmd->add_option("--sensitivity", args->sensitivity, "segmentation: how readily uncertain voxels join bone, (0, 1]")
       ->check(CLI::Range(0.01, 1.0));
   cmd->callback([args, &context] { context.exit_code = RunReconstruct(*args); });
