@@ -65,6 +65,7 @@ std::vector<FragmentScore> ScoreAgainst(const LabelVolume& predicted, const Labe
 
 pipeline::SegmentStageOptions g_options;
 bool g_verbose = false;
+double g_fracture_gap_mm = phantom::PhantomOptions{}.fracture_gap_mm;
 
 // Mean distance from the vertices of `from` to the surface of `to` (exact
 // point-triangle distance over the triangles incident to the vertices of
@@ -126,6 +127,7 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
   options.seed = seed;
   options.fragments = k;
   options.size = size;
+  options.fracture_gap_mm = g_fracture_gap_mm;
   auto c = phantom::GeneratePhantom(options);
   if (!c.ok()) {
     std::fprintf(stderr, "seed %llu: %s\n", static_cast<unsigned long long>(seed), c.error().ToString().c_str());
@@ -305,6 +307,7 @@ int main(int argc, char** argv) {
   app.add_option("--seeds", seeds, "phantom mode: this many seeds");
   app.add_option("--first-seed", first_seed, "phantom mode: the first seed");
   app.add_option("--size", size, "phantom mode: small or clinical")->check(CLI::IsMember({"small", "clinical"}));
+  app.add_option("--fracture-gap", g_fracture_gap_mm, "phantom mode: PhantomOptions::fracture_gap_mm (0 = no line)");
   app.add_option("--phantom-min-mm3", phantom_min_mm3, "phantom mode: score fragments at least this large");
   app.add_option("--boundary-passes", g_options.segment.boundary_passes, "SegmentOptions::boundary_passes");
   app.add_option("--core-depth", g_options.segment.core_depth_mm, "SegmentOptions::core_depth_mm (0 = off)");

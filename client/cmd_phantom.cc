@@ -1,5 +1,5 @@
 // fracrecon phantom --out DIR --seed N [--fragments K] [--missing N]
-//   [--anatomy DIR] [--asymmetry MM] [--size clinical|small] [--roughness MM]
+//   [--anatomy DIR] [--asymmetry MM] [--size clinical|small] [--roughness MM] [--fracture-gap MM]
 //   [--max-translation MM] [--max-rotation DEG] [--noise HU] [--psf MM] [--hu-offset HU]
 // Generates a synthetic comminuted distal-tibia fracture case with known truth
 // (engine/phantom/README.md) and prints a per-fragment summary. Exit 0 when
@@ -26,6 +26,7 @@ struct PhantomArgs {
   double asymmetry_mm = -1.0;  // < 0: the default for the anatomy
   std::string size = "clinical";
   double roughness_mm = 1.5;
+  double fracture_gap_mm = 0.5;
   double max_translation_mm = 40.0;
   double max_rotation_deg = 180.0;
   double noise_hu = 25.0;
@@ -57,6 +58,10 @@ void AddPhantomCommand(CLI::App& app, CommandContext& context) {
   cmd->add_option("--roughness", args->roughness_mm, "fracture surface roughness, mm (0..3)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 3.0));
+  cmd->add_option("--fracture-gap", args->fracture_gap_mm,
+                  "width of the lucent line of every cut, mm (0..2; 0 = undisplaced fragments look intact)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 2.0));
   cmd->add_option("--max-translation", args->max_translation_mm, "largest fragment translation, mm (0..60)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 60.0));
@@ -81,6 +86,7 @@ void AddPhantomCommand(CLI::App& app, CommandContext& context) {
     if (args->asymmetry_mm >= 0.0) options.asymmetry_mm = args->asymmetry_mm;
     options.size = args->size == "small" ? phantom::PhantomSize::kSmall : phantom::PhantomSize::kClinical;
     options.roughness_mm = args->roughness_mm;
+    options.fracture_gap_mm = args->fracture_gap_mm;
     options.max_translation_mm = args->max_translation_mm;
     options.max_rotation_deg = args->max_rotation_deg;
     options.appearance.noise_sigma_hu = args->noise_hu;

@@ -48,6 +48,9 @@ Result<FracturePartition> PartitionTibia(const Leg& leg, const FractureOptions& 
   if (!(o.roughness_mm >= 0.0 && o.roughness_mm <= 3.0)) {
     return MakeError(ErrorCode::kInvalidArgument, "roughness must be in [0, 3] mm");
   }
+  if (!(o.gap_mm >= 0.0 && o.gap_mm <= 2.0)) {
+    return MakeError(ErrorCode::kInvalidArgument, "fracture gap must be in [0, 2] mm");
+  }
   const ScalarGrid& tib = leg.tibia.sdf;
   const double h = tib.spacing_mm;
   const Eigen::Vector3i n = tib.size;
@@ -345,8 +348,54 @@ Result<FracturePartition> PartitionTibia(const Leg& leg, const FractureOptions& 
       }
     });
   }
+  if (o.gap_mm > 0.0) OpenFractureGaps(leg, o.gap_mm, out);
   progress.Report(1.0, "fracture partition");
   return out;
+}
+
+void OpenFractureGaps(const Leg& leg, double gap_mm, FracturePartition& partition) {
+  if (!(gap_mm > 0.0)) return;
+  const ScalarGrid& tib = leg.tibia.sdf;
+  for (Fragment& frag : partition.fragments) {
+    const ScalarGrid original = frag.cell;
+    ScalarGrid& c = frag.cell;
+    const double h = c.spacing_mm;
+    const Eigen::Vector3i n = c.size;
+    const Eigen::Vector3i off = c.OffsetIn(tib);
+    // Per slice (k) partial sums, combined in slice order: deterministic.
+    std::vector<int64_t> count(static_cast<size_t>(n.z()), 0);
+    std::vector<Eigen::Vector3d> sum(static_cast<size_t>(n.z()), Eigen::Vector3d::Zero());
+    tbb::parallel_for(tbb::blocked_range<int>(0, n.z()), [&](const tbb::blocked_range<int>& r) {
+      for (int k = r.begin(); k != r.end(); ++k) {
+        for (int j = 0; j < n.y(); ++j) {
+          for (int i = 0; i < n.x(); ++i) {
+            // The border layer stays outside (see PartitionTibia).
+            if (i == 0 || j == 0 || k == 0 || i == n.x() - 1 || j == n.y() - 1 || k == n.z() - 1) continue;
+            const Eigen::Vector3d grad((original.at(i + 1, j, k) - original.at(i - 1, j, k)) / (2.0 * h),
+                                       (original.at(i, j + 1, k) - original.at(i, j - 1, k)) / (2.0 * h),
+                                       (original.at(i, j, k + 1) - original.at(i, j, k - 1)) / (2.0 * h));
+            // Clamped: across the base's cap region the cell jumps (+-10 mm), not a cut.
+            const double g = std::min(grad.norm(), 2.0);
+            const float value = static_cast<float>(original.at(i, j, k) + 0.5 * gap_mm * g);
+            c.at(i, j, k) = value;
+            if (value < 0.0f && tib.at(i + off.x(), j + off.y(), k + off.z()) < 0.0f) {
+              ++count[static_cast<size_t>(k)];
+              sum[static_cast<size_t>(k)] += Eigen::Vector3d(i + off.x(), j + off.y(), k + off.z());
+            }
+          }
+        }
+      }
+    });
+    int64_t total = 0;
+    Eigen::Vector3d index_sum = Eigen::Vector3d::Zero();
+    for (int k = 0; k < n.z(); ++k) {
+      total += count[static_cast<size_t>(k)];
+      index_sum += sum[static_cast<size_t>(k)];
+    }
+    frag.voxels = total;
+    frag.volume_mm3 = static_cast<double>(total) * h * h * h;
+    frag.centroid_mm = tib.origin_mm + h * index_sum / static_cast<double>(std::max<int64_t>(1, total));
+  }
 }
 
 }  // namespace fracrecon::phantom

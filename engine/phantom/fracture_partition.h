@@ -14,7 +14,8 @@
 // Each fragment is stored as a cell function c_f on the tibia's lattice over
 // the fragment's box: negative inside the cell, about the distance to the
 // cell boundary. The fragment is {tibia sdf < 0 and c_f < 0}; neighbouring
-// cells share their boundaries exactly (c_f = -c_g between f and g).
+// cells share their boundaries exactly (c_f = -c_g between f and g) unless
+// options.gap_mm > 0, which opens a gap of that width between them.
 #pragma once
 
 #include <vector>
@@ -37,6 +38,9 @@ struct FractureOptions {
   double cut_tilt_max_deg = 20.0;
   double min_fragment_mm3 = 300.0;  // a smaller piece makes the draw start again
   int max_attempts = 40;
+  // Width of the lucent line every cut leaves between the fragments it
+  // separates (mm, 0..2; see OpenFractureGaps). 0 = the cells tile the tibia.
+  double gap_mm = 0.0;
 };
 
 struct Fragment {
@@ -66,5 +70,16 @@ float FragmentField(const Leg& leg, const Fragment& f, const Eigen::Vector3d& p)
 // min_fragment_mm3).
 Result<FracturePartition> PartitionTibia(const Leg& leg, const FractureOptions& options,
                                          const Progress& progress = {});
+
+// Opens a fracture gap of gap_mm between the cells: every cell function is
+// raised by gap_mm / 2 times its own gradient norm (central differences on
+// the lattice), so each cell recedes about gap_mm / 2 from the shared
+// boundary and a sheet of about gap_mm between two fragments belongs to
+// neither. A real fracture, even an undisplaced one, shows such a lucent
+// line (blood and soft tissue in the crack); the CT renderer fills it with
+// soft tissue and the truth surfaces, labels and volumes follow the receded
+// cells. Recomputes each fragment's voxels, volume and centroid. The base's
+// cap and the region above the distal slabs are not touched (no cut there).
+void OpenFractureGaps(const Leg& leg, double gap_mm, FracturePartition& partition);
 
 }  // namespace fracrecon::phantom

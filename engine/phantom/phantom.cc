@@ -136,6 +136,8 @@ Result<PhantomCase> GeneratePhantom(const PhantomOptions& options, const Progres
   const double asymmetry = options.asymmetry_mm.value_or(meshes ? 0.0 : 1.0);
   if (!(asymmetry >= 0.0 && asymmetry <= 5.0))
     return MakeError(ErrorCode::kInvalidArgument, "--asymmetry must be in [0, 5] mm");
+  if (!(options.fracture_gap_mm >= 0.0 && options.fracture_gap_mm <= 2.0))
+    return MakeError(ErrorCode::kInvalidArgument, "--fracture-gap must be in [0, 2] mm");
   const SizePreset preset = PresetFor(options.size);
   const double spacing =
       options.anatomy_spacing_mm > 0 ? options.anatomy_spacing_mm : preset.anatomy_spacing_mm;
@@ -181,6 +183,7 @@ Result<PhantomCase> GeneratePhantom(const PhantomOptions& options, const Progres
   fopt.seed = options.seed;
   fopt.fragments = k;
   fopt.roughness_mm = options.roughness_mm;
+  fopt.gap_mm = options.fracture_gap_mm;
   fopt.min_fragment_mm3 = options.min_fragment_mm3 > 0 ? options.min_fragment_mm3 : preset.min_fragment_mm3;
   // Keep the cut (with its tilt and undulation) well inside the scanned slab.
   const double fov_top_height = fov_top - leg.plafond_mm.z();

@@ -55,6 +55,11 @@ struct PhantomOptions {
   std::optional<double> asymmetry_mm;
   PhantomSize size = PhantomSize::kClinical;
   double roughness_mm = 1.5;         // fracture surface roughness, 0..3
+  // Width of the lucent line of every cut (mm, 0..2): blood and soft tissue
+  // in the crack, before partial volume and the point-spread blur. A real
+  // fracture shows one even when undisplaced; 0 renders undisplaced
+  // fragments as intact bone (the phantom before decision 0006's update).
+  double fracture_gap_mm = 0.5;
   double max_translation_mm = 40.0;  // 0..60
   double max_rotation_deg = 180.0;   // 0..180
   // Overrides of the size preset (0 / unset = preset).

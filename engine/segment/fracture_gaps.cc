@@ -28,6 +28,10 @@ Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const
   const float soft = static_cast<float>(levels.soft_tissue_hu);
   const float fraction = static_cast<float>(options.contrast_fraction);
   const float min_contrast = static_cast<float>(options.min_contrast_hu);
+  // Dense bone on both sides (see the header): a valley between cancellous
+  // sides is as deep as the trabecular texture.
+  const float dense = static_cast<float>(levels.bone_threshold_hu + options.dense_side_fraction *
+                                                   (levels.cortical_threshold_hu - levels.bone_threshold_hu));
   // Linear offsets of the directions; bounds are checked per axis on the
   // integer index (the same samples as indexing by (i, j, k)).
   const int64_t stride_y = n.x(), stride_z = int64_t{n.x()} * n.y();
@@ -59,7 +63,7 @@ Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const
               // r - 1: a gap two voxels wide passes, but not the inner face
               // of a curved shell, where a chord tangent to it reaches the
               // cortex at both ends over a flat interior.
-              gap = contrast > min_contrast && contrast > fraction * (side - soft) &&
+              gap = contrast > min_contrast && contrast > fraction * (side - soft) && side >= dense &&
                     (r == 1 || near_max - hu > 0.25f * contrast);
               near_max = std::max(va, vb);
             }

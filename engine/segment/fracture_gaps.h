@@ -4,6 +4,12 @@
 // millimetre or less above the cortical threshold, so cortical shells of
 // touching bones connect through it; the gap still shows as a valley of the
 // smoothed HU across it.
+//
+// A gap voxel's darker side must be dense bone (cortex, a subchondral
+// plate): a valley between cancellous sides is no deeper than the trabecular
+// texture, so most such valleys inside one bone were false gaps (decision
+// 0051). An undisplaced fracture line therefore shows where it crosses the
+// cortex; inside cancellous bone the growing and the cores do the rest.
 #pragma once
 
 #include "engine/segment/image_filters.h"
@@ -12,15 +18,20 @@
 namespace fracrecon::segment {
 
 struct GapOptions {
-  // A voxel is a gap voxel when, along some of the 13 lattice directions, the
-  // smoothed HU at distance r (1..max_radius_voxels voxels) on BOTH sides
-  // exceeds its own by more than max(min_contrast_hu, contrast_fraction *
-  // (the darker side - soft tissue)); beyond r = 1 one of the two samples at
-  // r - 1 must already be brighter by a quarter of that contrast (see the .cc).
-  // Ranges: fraction (0, 1), radius 1..3.
+  // A voxel is a gap voxel when, along some of the 13 lattice
+  // directions, the smoothed HU at distance r (1..max_radius_voxels voxels)
+  // on BOTH sides exceeds its own by more than max(min_contrast_hu,
+  // contrast_fraction * (the darker side - soft tissue)); beyond r = 1 one of
+  // the two samples at r - 1 must already be brighter by a quarter of that
+  // contrast (see the .cc); and the darker side is dense (below). Ranges:
+  // fraction (0, 1), radius 1..3.
   double contrast_fraction = 0.25;
   double min_contrast_hu = 120.0;
   int max_radius_voxels = 2;
+  // The darker side is at least bone threshold + dense_side_fraction *
+  // (cortical threshold - bone threshold): dense bone (cortex, subchondral
+  // plate) on both sides. In [0, 1].
+  double dense_side_fraction = 1.0;
 };
 
 // 1 where `candidates` is set and the voxel is a gap voxel. Parallel (TBB) over slices.

@@ -387,6 +387,13 @@ int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const S
                                 (k > 0 && !labels.at(i, j, k - 1)) || (k + 1 < n.z() && !labels.at(i, j, k + 1));
           if (!boundary) continue;
           const float hu = smoothed.voxels[static_cast<size_t>(p)];
+          // Inward: up the smoothed HU gradient (central differences, per voxel).
+          auto value = [&](int a, int b, int c) {
+            return smoothed.at(std::clamp(a, 0, n.x() - 1), std::clamp(b, 0, n.y() - 1), std::clamp(c, 0, n.z() - 1));
+          };
+          const Eigen::Vector3f grad(value(i + 1, j, k) - value(i - 1, j, k), value(i, j + 1, k) - value(i, j - 1, k),
+                                     value(i, j, k + 1) - value(i, j, k - 1));
+          const float grad_norm = grad.norm();
           float peak = hu;
           for (int dk = -kRadius; dk <= kRadius; ++dk)
             for (int dj = -kRadius; dj <= kRadius; ++dj)
@@ -394,6 +401,11 @@ int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const S
                 const int a = i + di, b = j + dj, c = k + dk;
                 if (a < 0 || b < 0 || c < 0 || a >= n.x() || b >= n.y() || c >= n.z()) continue;
                 if (labels.at(a, b, c) != l) continue;
+                // Only the voxel's own inward profile (a cone of 60 degrees
+                // around the gradient): at a cancellous fracture face the
+                // cortex of the rim beside it is not this voxel's material.
+                const Eigen::Vector3f d(static_cast<float>(di), static_cast<float>(dj), static_cast<float>(dk));
+                if (grad_norm > 0 && d.dot(grad) < 0.5f * d.norm() * grad_norm) continue;
                 peak = std::max(peak, smoothed.at(a, b, c));
               }
           const double half = levels.soft_tissue_hu + 0.5 * (peak - levels.soft_tissue_hu);
@@ -657,7 +669,12 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
     std::stable_sort(shafts.begin(), shafts.end(),
                      [&](int a, int b) { return stats[a].proximal_voxels > stats[b].proximal_voxels; });
     if (!shafts.empty()) base = shafts[0];
-    if (shafts.size() >= 2) fibula = shafts[1];
+    // The fibula: the next shaft, if it is clearly thinner than the base (a
+    // shaft about as thick as the base is a split piece of the tibia).
+    if (shafts.size() >= 2 && stats[shafts[1]].proximal_voxels <
+                                  options.fibula_max_section_ratio * static_cast<double>(stats[shafts[0]].proximal_voxels)) {
+      fibula = shafts[1];
+    }
     if (base < 0) {
       base = by_size[0];
       result.warnings.push_back("no bone reaches the proximal end of the field of view; the largest region is taken as the base");

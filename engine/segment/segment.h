@@ -68,6 +68,9 @@ struct SegmentOptions {
   // Bone labelling: a region touching the proximal end of the field of view
   // is a shaft (tibia, or fibula for the thinner one).
   bool label_bones = true;
+  // The fibula's cross-section at the proximal end is at most this share of
+  // the base's (adult fibula : tibia about 1 : 4 to 1 : 3). (0, 1].
+  double fibula_max_section_ratio = 0.6;
 };
 
 enum class Bone { kTibia, kFibula, kTalus, kOther };

@@ -3,10 +3,13 @@
 // for every true fragment over 200 mm³, and fibula and talus never merged
 // into a tibial fragment.
 //
-// Each case asserts only the targets the method meets on it today; the
-// others are measured and printed (not asserted, not loosened) and listed in
-// docs/decisions/0050-segmentation-gaps-and-necks.md, with the figures over
-// ten seeds from `bench_segment --seeds 10`.
+// The phantom renders every cut as a 0.5 mm lucent line (decision 0006), so
+// an undisplaced fragment has image evidence. Each case asserts only the
+// targets the method meets on it today; the others are measured and printed
+// (not asserted, not loosened) and listed in
+// docs/decisions/0051-segmentation-dense-gaps-and-bone-labels.md, with the
+// figures over ten seeds from `bench_segment --seeds 10`. The intact scans
+// must give the tibia alone (it becomes the solve template).
 #include <cstdio>
 #include <map>
 #include <string>
@@ -95,13 +98,65 @@ void CheckCase(uint64_t seed, int fragments, Held held) {
   }
 }
 
-// Four fragments, three of them touching: count and bone separation held;
-// Dice (min 0.73 on the fragment resting on the base) not met.
+// Four fragments: count and bone separation held; Dice (min 0.90) not met.
 TEST(SegmentPhantomTest, SeedThreeFourFragments) { CheckCase(3, 4, {.count = true, .dice = false, .bones = true}); }
 
-// Eleven fragments, ten touching: fibula and talus stay apart; the count
-// (undisplaced fragments have no image evidence, decision 0050) and Dice are not met.
+// Eleven fragments, ten touching: fibula and talus stay apart; the count (two
+// undisplaced fragments join the base through their cancellous faces) and
+// Dice are not met.
 TEST(SegmentPhantomTest, SeedFourElevenFragments) { CheckCase(4, 11, {.count = false, .dice = false, .bones = true}); }
+
+// Ten fragments, eight touching: fibula and talus stay apart (before decision
+// 0051 a fragment was absorbed by the fibula here); count 9 of 10.
+TEST(SegmentPhantomTest, SeedOneTenFragments) { CheckCase(1, 10, {.count = false, .dice = false, .bones = true}); }
+
+// Three fragments: count and bone separation held.
+TEST(SegmentPhantomTest, SeedTenThreeFragments) { CheckCase(10, 3, {.count = true, .dice = false, .bones = true}); }
+
+// The intact scan: exactly the tibia (the base, one tibial region), the
+// fibula and the talus; the tibia neither holds the fibula nor the talus.
+void CheckIntact(uint64_t seed, int fragments) {
+  phantom::PhantomOptions options;
+  options.seed = seed;
+  options.fragments = fragments;
+  options.size = phantom::PhantomSize::kSmall;
+  auto c = phantom::GeneratePhantom(options);
+  ASSERT_TRUE(c.ok()) << c.error().ToString();
+  auto r = segment::Segment(c->intact_ct);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  std::string detail;
+  int tibial = 0, fibula = 0, talus = 0;
+  double tibia_mm3 = 0, fibula_mm3 = 0, talus_mm3 = 0;
+  for (const auto& region : r->regions) {
+    detail += std::string(segment::BoneName(region.bone)) + " " + std::to_string(static_cast<int>(region.volume_mm3)) + " mm3; ";
+    if (region.bone == segment::Bone::kTibia) {
+      ++tibial;
+      tibia_mm3 = region.volume_mm3;
+      EXPECT_TRUE(region.base) << detail;
+    }
+    if (region.bone == segment::Bone::kFibula) {
+      ++fibula;
+      fibula_mm3 = region.volume_mm3;
+    }
+    if (region.bone == segment::Bone::kTalus) {
+      ++talus;
+      talus_mm3 = region.volume_mm3;
+    }
+  }
+  std::printf("intact seed %llu: %s\n", static_cast<unsigned long long>(seed), detail.c_str());
+  EXPECT_EQ(tibial, 1) << detail;
+  EXPECT_EQ(fibula, 1) << detail;
+  EXPECT_EQ(talus, 1) << detail;
+  // Fibula and talus are whole bones of their own (a few cm³ each, the talus
+  // larger), not specks left over beside a tibia that swallowed them.
+  EXPECT_GT(fibula_mm3, 0.1 * tibia_mm3) << detail;
+  EXPECT_GT(talus_mm3, fibula_mm3) << detail;
+}
+
+TEST(SegmentPhantomTest, IntactScansGiveTheTibiaAlone) {
+  CheckIntact(3, 4);
+  CheckIntact(4, 11);
+}
 
 }  // namespace
 }  // namespace fracrecon

@@ -125,6 +125,64 @@ TEST(FracturePartitionTest, RoughnessEnlargesTheFractureSurfaces) {
   EXPECT_GT(rough, 1.08 * smooth);
 }
 
+// A fracture gap of width g: every lattice point on a shared cell boundary
+// belongs to no fragment, no point belongs to two, the base's proximal part is
+// untouched, and the bone lost is about g times the area of the interfaces
+// (half the summed fracture area, which counts each interface from both sides).
+TEST(FracturePartitionTest, FractureGapOpensALineOfTheRequestedWidthBetweenCells) {
+  const Leg& leg = TestAnatomy().fractured;
+  constexpr double kGap = 0.8;
+  auto closed = PartitionTibia(leg, Options(2, 6));
+  FractureOptions o = Options(2, 6);
+  o.gap_mm = kGap;
+  auto open = PartitionTibia(leg, o);
+  ASSERT_TRUE(closed.ok() && open.ok());
+  ASSERT_EQ(closed->fragments.size(), open->fragments.size());
+  const ScalarGrid& tib = leg.tibia.sdf;
+  int64_t on_boundary = 0, boundary_owned = 0, shared = 0, inside_closed = 0, inside_open = 0;
+  for (int k = 0; k < tib.size.z(); ++k)
+    for (int j = 0; j < tib.size.y(); ++j)
+      for (int i = 0; i < tib.size.x(); ++i) {
+        if (tib.at(i, j, k) >= 0) continue;
+        const Eigen::Vector3d p = tib.Point(i, j, k);
+        int owners = 0;
+        bool boundary = false;
+        for (size_t f = 0; f < open->fragments.size(); ++f) {
+          const float c = closed->fragments[f].cell.Sample(p);
+          inside_closed += c < 0;
+          boundary = boundary || std::abs(c) < 0.1 * kGap;
+          owners += open->fragments[f].cell.Sample(p) < 0 ? 1 : 0;
+        }
+        inside_open += owners > 0;
+        shared += owners > 1;
+        if (boundary) {
+          ++on_boundary;
+          boundary_owned += owners > 0;
+        }
+      }
+  EXPECT_EQ(shared, 0);
+  ASSERT_GT(on_boundary, 100);
+  EXPECT_LE(boundary_owned, on_boundary / 100);
+  double interface_mm2 = 0.0;
+  int64_t voxels = 0;
+  for (size_t f = 0; f < open->fragments.size(); ++f) {
+    interface_mm2 += 0.5 * FragmentSurface(leg, closed->fragments[f])->area.fracture_mm2;
+    voxels += open->fragments[f].voxels;
+  }
+  EXPECT_EQ(voxels, inside_open);
+  const double h3 = std::pow(tib.spacing_mm, 3);
+  const double lost_mm3 = static_cast<double>(inside_closed - inside_open) * h3;
+  EXPECT_GT(lost_mm3, 0.7 * kGap * interface_mm2);
+  EXPECT_LT(lost_mm3, 1.4 * kGap * interface_mm2);
+  // The shaft above the distal region is no cut: the base keeps its top.
+  const Fragment& base = open->fragments[0];
+  EXPECT_LT(base.cell.Sample(base.cell.Bounds().max() - Eigen::Vector3d(0, 0, 3.0) -
+                             0.5 * (base.cell.Bounds().max() - base.cell.Bounds().min()).cwiseProduct(Eigen::Vector3d(1, 1, 0))),
+            0.0f);
+  o.gap_mm = 2.5;
+  EXPECT_EQ(PartitionTibia(leg, o).error().code, ErrorCode::kInvalidArgument);
+}
+
 TEST(FracturePartitionTest, RejectsImpossibleRequests) {
   const Leg& leg = TestAnatomy().fractured;
   EXPECT_EQ(PartitionTibia(leg, Options(1, 13)).error().code, ErrorCode::kInvalidArgument);

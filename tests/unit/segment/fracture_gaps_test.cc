@@ -1,6 +1,7 @@
 #include "engine/segment/fracture_gaps.h"
 
 #include <cmath>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -44,6 +45,55 @@ TEST(FractureGaps, FindsTheCrackBetweenTwoSlabsAndNothingInsideOne) {
   // And the crack voxels are bright enough to join the two cortices.
   const int mid = static_cast<int>(std::lround((0.0 - g.origin_mm.x()) / g.spacing_mm.x()));
   EXPECT_GT(smoothed->at(mid, 10, 10), 130.0f);
+}
+
+// Cancellous bone (300 HU) with trabecular troughs (fatty spheres of 0.8 mm
+// radius at -50 HU, after the blur valleys deep in every direction), crossed by a cortical
+// plate (1500 HU) with a 1.2 mm crack of soft tissue: the crack is a gap, the troughs between
+// cancellous sides are not (decision 0051: they made false gaps inside bones).
+TEST(FractureGaps, TroughsBetweenCancellousSidesAreNotGaps) {
+  ImageGeometry g;
+  g.size = {40, 40, 30};
+  g.spacing_mm = {0.4, 0.4, 0.4};
+  g.origin_mm = {-8, -8, -6};
+  Volume ct(g, 300);
+  const std::vector<Eigen::Vector3d> troughs = {{-4, -4, -2}, {3, -3, 2}, {-3, 4, 0}, {4, 4, -3}};
+  for (int k = 0; k < g.size.z(); ++k)
+    for (int j = 0; j < g.size.y(); ++j)
+      for (int i = 0; i < g.size.x(); ++i) {
+        const Eigen::Vector3d p = g.IndexToWorld(Eigen::Vector3d(i, j, k));
+        for (const auto& t : troughs)
+          if ((p - t).norm() < 0.8) ct.at(i, j, k) = -50;
+        // The plate: 3 mm thick, cracked across x = 0 (three voxel columns).
+        if (std::abs(p.z() - 4.0) < 1.5) ct.at(i, j, k) = std::abs(p.x()) > 0.5 ? 1500 : 40;
+      }
+  const auto smoothed = SmoothGaussian(ct, 0.5);
+  ASSERT_TRUE(smoothed.ok());
+  ScanLevels levels{.soft_tissue_hu = 40, .soft_tissue_sigma_hu = 10, .bone_threshold_hu = 130, .cortical_threshold_hu = 500};
+  Mask candidates(g, 1);
+  const Mask gaps = FindFractureGaps(*smoothed, candidates, levels);
+  int in_troughs = 0, in_crack = 0;
+  for (int k = 2; k < g.size.z() - 2; ++k)
+    for (int j = 2; j < g.size.y() - 2; ++j)
+      for (int i = 2; i < g.size.x() - 2; ++i) {
+        if (!gaps.at(i, j, k)) continue;
+        const Eigen::Vector3d p = g.IndexToWorld(Eigen::Vector3d(i, j, k));
+        for (const auto& t : troughs) in_troughs += (p - t).norm() < 1.6;
+        in_crack += std::abs(p.x()) < 0.5 && std::abs(p.z() - 4.0) < 1.0;
+      }
+  EXPECT_EQ(in_troughs, 0);
+  EXPECT_GT(in_crack, 16 * 4);
+  // With dense sides not required, the troughs read as gaps: the rule is what refuses them.
+  const Mask any_side = FindFractureGaps(*smoothed, candidates, levels, {.dense_side_fraction = 0.0});
+  int any_troughs = 0;
+  for (int k = 2; k < g.size.z() - 2; ++k)
+    for (int j = 2; j < g.size.y() - 2; ++j)
+      for (int i = 2; i < g.size.x() - 2; ++i) {
+        if (!any_side.at(i, j, k)) continue;
+        const Eigen::Vector3d p = g.IndexToWorld(Eigen::Vector3d(i, j, k));
+        for (const auto& t : troughs) any_troughs += (p - t).norm() < 1.6;
+      }
+  EXPECT_GT(any_troughs, 0);
 }
 
 // Two balls (r = 6 mm, 1 mm cortex over cancellous bone) overlapping in a
