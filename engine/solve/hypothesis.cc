@@ -139,8 +139,30 @@ HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoi
       return out;
     }
   }
+  if (options.validation != nullptr) {
+    out.validation = ValidatePose(out.pose, *options.validation, fragment_samples, target, options.validation_options);
+    if (!out.validation.passed) {
+      out.rejected_at_stage = 4;
+      return out;
+    }
+  }
   out.passed = true;
   return out;
+}
+
+RigidTransform SpunAboutMeanNormal(const OrientedPoints& samples, const RigidTransform& pose) {
+  if (samples.size() == 0) return pose;
+  Eigen::Vector3d c = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
+  double w = 0.0;
+  for (int i = 0; i < samples.size(); ++i) {
+    const double a = samples.areas.size() == samples.size() ? samples.areas(i) : 1.0;
+    c += a * pose.Apply(samples.points.row(i).transpose());
+    n += a * (pose.rotation * samples.normals.row(i).transpose());
+    w += a;
+  }
+  if (!(w > 0) || !(n.norm() > 0)) return pose;
+  c /= w;
+  return RigidTransform::RotationAbout(c, n.normalized(), std::numbers::pi) * pose;
 }
 
 double MeanPoseDistance(const OrientedPoints& samples, const RigidTransform& a, const RigidTransform& b) {
@@ -185,6 +207,16 @@ void CheckRivals(const std::vector<HypothesisOutcome>& outcomes, const OrientedP
   }
 }
 
+void CountRejection(const HypothesisOutcome& o, HypothesisSearch& search) {
+  if (o.rejected_at_stage == 4) {
+    ++search.rejected_by_validation;
+    const std::string& f = o.validation.failed;
+    ++search.rejected_by_check[f == "overlap" ? 0 : f == "outside" ? 1 : 2];
+  } else {
+    ++search.rejected_at_stage[static_cast<size_t>(o.rejected_at_stage)];
+  }
+}
+
 }  // namespace
 
 HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
@@ -223,10 +255,33 @@ HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
             CheckRivals(TestBatch(poses, b1, extra_end, fragment_samples, target, occupied, options),
                         fragment_samples, options, search);
           }
+          if (!search.ambiguous && options.symmetry_probe) {
+            // The spin, and steps both ways along the fit's weakest mode
+            // (two and four times the ambiguity distance, so that a probe's
+            // ICP pulls back to the winner unless the fit is flat there).
+            const RigidTransform& w = search.outcome.pose;
+            std::vector<RigidTransform> probes = {SpunAboutMeanNormal(fragment_samples, w)};
+            const WeakestMode mode = WeakestFitMode(fragment_samples, target, w, 2.0 * options.thresholds_mm[2],
+                                                    0.25 * options.thresholds_mm[2], occupied);
+            if (mode.valid && options.weakest_mode_probes) {
+              for (const double k : {2.0, -2.0, 4.0, -4.0}) {
+                probes.push_back(StepAlong(mode, k * options.ambiguity_distance_mm) * w);
+              }
+            }
+            std::vector<HypothesisOutcome> probed(probes.size());
+            tbb::parallel_for(size_t{0}, probes.size(), [&](size_t i) {
+              probed[i] = TestHypothesis(probes[i], fragment_samples, target, occupied, options);
+            });
+            for (size_t i = 0; i < probed.size() && !search.ambiguous; ++i) {
+              CheckRivals({probed[i]}, fragment_samples, options, search);
+              if (search.ambiguous) search.rival_probe = i == 0 ? 1 : 2;
+            }
+            search.rival_from_symmetry_probe = search.rival_probe == 1;
+          }
         }
         break;
       }
-      ++search.rejected_at_stage[static_cast<size_t>(o.rejected_at_stage)];
+      CountRejection(o, search);
       if (best_failure < 0 || o.rejected_at_stage > search.outcome.rejected_at_stage) {
         best_failure = i;
         search.outcome = o;
@@ -236,10 +291,13 @@ HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
   }
   if (search.ambiguous) {
     search.placed = false;
-    char why[256];
+    char why[320];
     std::snprintf(why, sizeof why,
-                  "ambiguous: two poses %.1f mm apart both pass the staged ICP test (final errors %.2f and %.2f mm)",
-                  search.rival_distance_mm, search.outcome.stage_errors_mm[2], search.rival_error_mm);
+                  "ambiguous: two poses %.1f mm apart both pass the staged ICP test (final errors %.2f and %.2f mm)%s",
+                  search.rival_distance_mm, search.outcome.stage_errors_mm[2], search.rival_error_mm,
+                  search.rival_probe == 1   ? "; the rival is the winner spun 180° about its surface normal"
+                  : search.rival_probe == 2 ? "; the rival is the winner moved along the fit's weakest direction"
+                                            : "");
     search.why = why;
   } else if (!search.placed) {
     if (n == 0) {
@@ -248,6 +306,12 @@ HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
       search.why = "none of " + std::to_string(search.tested) + " hypotheses passed the staged ICP test (rejected at coarse/4γ/2γ/γ: " +
                    std::to_string(search.rejected_at_stage[0]) + "/" + std::to_string(search.rejected_at_stage[1]) + "/" +
                    std::to_string(search.rejected_at_stage[2]) + "/" + std::to_string(search.rejected_at_stage[3]) + ")";
+      if (search.rejected_by_validation > 0) {
+        search.why += "; " + std::to_string(search.rejected_by_validation) +
+                      " passed it but were refused by the pose validation (overlap with placed pieces/fracture faces outside the template/sliding fit: " +
+                      std::to_string(search.rejected_by_check[0]) + "/" + std::to_string(search.rejected_by_check[1]) + "/" +
+                      std::to_string(search.rejected_by_check[2]) + ")";
+      }
     }
   }
   return search;

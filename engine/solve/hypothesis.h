@@ -14,6 +14,7 @@
 #include "engine/core/rigid_transform.h"
 #include "engine/solve/icp.h"
 #include "engine/solve/matching.h"
+#include "engine/solve/pose_validation.h"
 #include "engine/solve/surface_points.h"
 
 namespace fracrecon::solve {
@@ -76,18 +77,34 @@ struct StagedTestOptions {
   double ambiguity_distance_mm = 0.0;
   double ambiguity_error_ratio = 1.25;
   int ambiguity_extra_batches = 1;
+  // Symmetry probe (with the ambiguity check on): the winner spun 180° about
+  // the mean normal of its outer samples, through their centroid, is tested
+  // too and counts as a rival when it passes — the spin that maps a patch of
+  // a near-cylindrical shaft onto itself, which the descriptors need not have
+  // proposed.
+  bool symmetry_probe = false;
+  // With the symmetry probe: also the winner stepped both ways along the
+  // least constrained motion of its fit (WeakestFitMode), by two and four
+  // times ambiguity_distance_mm; a probe that stays away and passes is a rival
+  // (a slide or spin along a near-cylindrical shaft).
+  bool weakest_mode_probes = true;
+  // Pose validation of every pose that passes the three stages (null: none;
+  // not owned). A pose it rejects counts as rejected at stage 4.
+  const PoseValidationInput* validation = nullptr;
+  PoseValidationOptions validation_options;
 };
 
 struct HypothesisOutcome {
   bool passed = false;
   // Stage that rejected it: 0 the coarse pose (no overlap at all), 1..3 the
-  // ICP stages; -1 when passed.
+  // ICP stages, 4 the pose validation; -1 when passed.
   int rejected_at_stage = -1;
   std::array<double, 3> stage_errors_mm = {-1, -1, -1};  // mean point-to-plane after each stage (-1: not reached)
   std::array<double, 3> stage_inlier_fractions = {-1, -1, -1};
   RigidTransform pose;
   IcpResult icp;  // the last ICP run
   int iterations = 0;  // ICP iterations over all stages
+  PoseValidation validation;  // checked when the three stages passed and a validation was given
 };
 
 // `occupied` (#target or null): template points already taken.
@@ -100,6 +117,10 @@ struct HypothesisSearch {
   int winner = -1;   // index into the hypotheses
   int tested = 0;    // hypotheses examined in order up to and including the winner (all when none)
   std::array<int, 4> rejected_at_stage = {0, 0, 0, 0};
+  // Passed the three stages but failed the pose validation, in all and by
+  // check (overlap, outside, slide).
+  int rejected_by_validation = 0;
+  std::array<int, 3> rejected_by_check = {0, 0, 0};
   HypothesisOutcome outcome;  // the winner's, or the best-scoring failure's (most stages passed)
   std::string why;            // when not placed
   // Set when a passing winner was refused as ambiguous (placed is then false,
@@ -107,7 +128,12 @@ struct HypothesisSearch {
   bool ambiguous = false;
   double rival_distance_mm = 0.0;
   double rival_error_mm = 0.0;
+  bool rival_from_symmetry_probe = false;
+  int rival_probe = 0;  // 0 none / a tested hypothesis, 1 the 180° spin, 2 a weakest-mode step
 };
+
+// The symmetry probe of `pose` (see StagedTestOptions::symmetry_probe).
+RigidTransform SpunAboutMeanNormal(const OrientedPoints& samples, const RigidTransform& pose);
 
 // Mean distance between the fragment's samples moved by `a` and by `b`.
 double MeanPoseDistance(const OrientedPoints& samples, const RigidTransform& a, const RigidTransform& b);

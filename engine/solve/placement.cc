@@ -49,6 +49,8 @@ Result<PlacementResult> PlaceFragment(const SurfaceModel& template_model, const 
   out.testing_s = Seconds(t0);
   out.tested = search.tested;
   out.rejected_at_stage = search.rejected_at_stage;
+  out.rejected_by_validation = search.rejected_by_validation;
+  out.rejected_by_check = search.rejected_by_check;
   out.outcome = search.outcome;
   out.placed = search.placed;
   if (search.placed) {

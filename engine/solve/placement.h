@@ -39,6 +39,8 @@ struct PlacementResult {
   bool winner_was_given_pose = false;
   HypothesisOutcome outcome;
   std::array<int, 4> rejected_at_stage = {0, 0, 0, 0};
+  int rejected_by_validation = 0;            // passed the staged test, refused by the pose validation
+  std::array<int, 3> rejected_by_check = {0, 0, 0};  // overlap, outside, slide
   double matching_s = 0, filtering_s = 0, grouping_s = 0, testing_s = 0;
 };
 

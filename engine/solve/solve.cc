@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 
 #include <spdlog/spdlog.h>
@@ -11,6 +12,7 @@
 #include "engine/solve/global_alignment.h"
 #include "engine/solve/occupancy.h"
 #include "engine/solve/placement.h"
+#include "engine/solve/pose_validation.h"
 #include "engine/solve/surface_points.h"
 
 namespace fracrecon::solve {
@@ -36,6 +38,13 @@ struct PreparedFragment {
   std::vector<int> outer_map;  // outer vertex → mesh vertex
   SurfaceModel model;          // descriptors only when needed
   OrientedPoints solid;
+  // For the pose validation: the whole surface with plane-scale normals (a
+  // solid to stay out of, with its tree), its samples at Δs and the samples
+  // on fracture (non-outer) faces.
+  OrientedPoints body;
+  KdTree body_tree;
+  OrientedPoints body_samples;
+  OrientedPoints fracture_samples;
   bool usable = false;
   std::string why;             // when not usable
   double size = 0.0;           // for the largest-first order
@@ -90,6 +99,22 @@ Result<PreparedFragment> PrepareFragment(const FragmentInput& f, const Curvature
   PreparedFragment p;
   p.outer = SubmeshOfFaces(f.mesh, f.outer_faces, &p.outer_map);
   p.solid = MeshOrientedPoints(f.mesh, 0.0);
+  p.body = MeshOrientedPoints(f.mesh, d.gamma_mm);
+  p.body_tree = KdTree(p.body.points);
+  {
+    const std::vector<int> picked = SampleByDistance(p.body.points, d.sampling_distance_gamma * d.gamma_mm, d.seed + 7919);
+    p.body_samples = SelectPoints(p.body, picked);
+    std::vector<uint8_t> on_outer(static_cast<size_t>(f.mesh.VertexCount()), 0), on_fracture = on_outer;
+    for (int t = 0; t < f.mesh.TriangleCount(); ++t) {
+      const bool outer = f.outer_faces.empty() || f.outer_faces[static_cast<size_t>(t)] != 0;
+      for (int k = 0; k < 3; ++k) (outer ? on_outer : on_fracture)[static_cast<size_t>(f.mesh.triangles(t, k))] = 1;
+    }
+    std::vector<int> fracture;
+    for (const int v : picked) {
+      if (on_fracture[static_cast<size_t>(v)] != 0 && on_outer[static_cast<size_t>(v)] == 0) fracture.push_back(v);
+    }
+    p.fracture_samples = SelectPoints(p.body, fracture);
+  }
   p.size = IsClosed(f.mesh) ? std::abs(SignedVolume(f.mesh)) : SurfaceArea(f.mesh) * d.gamma_mm;
   if (p.outer.TriangleCount() < 8) {
     p.why = "outer surface too small (" + std::to_string(p.outer.TriangleCount()) + " faces)";
@@ -250,6 +275,31 @@ void FillTemplate(const Prepared& p, const RigidTransform& base_pose, TemplateSo
   t.mirrored_to_fractured = to_fractured;
   t.intact_to_fractured = to_fractured.ToMatrix4() * p.mirror;
   t.gamma_mm = p.gamma;
+  t.points = p.template_model.dense.size();
+  t.samples = p.template_model.samples.size();
+  t.spin_images = p.template_model.descriptor_points.size();
+}
+
+PoseValidationOptions MakeValidationOptions(const SolveOptions& o, double g) {
+  return {.contact_tolerance_mm = o.contact_tolerance_gamma * g,
+          .max_depth_mm = o.max_penetration_depth_gamma * g,
+          .max_overlap_fraction = o.max_overlap_fraction,
+          .outside_tolerance_mm = o.outside_tolerance_gamma * g,
+          .max_outside_fraction = o.max_outside_fraction,
+          .slide_noise_floor_mm = 0.25 * g,
+          .max_slide_mm = o.max_slide_gamma * g,
+          .slide_gate_mm = o.stage_thresholds_gamma[2] * 2.0 * g};
+}
+
+void NoteValidation(const PoseValidation& v, FragmentSolveResult& r) {
+  if (!v.checked) return;
+  r.overlap_fraction = v.overlap_fraction;
+  r.outside_fraction = v.outside_fraction;
+  r.slide_mm = v.slide_mm;
+  char note[200];
+  std::snprintf(note, sizeof note, "overlap %.3f, fracture outside %.3f, slide %.2f mm%s%s", v.overlap_fraction,
+                v.outside_fraction, v.slide_mm, v.passed ? "" : "; failed: ", v.failed.c_str());
+  r.validation_note = note;
 }
 
 }  // namespace
@@ -283,6 +333,9 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   po.staged.ambiguity_distance_mm = options.ambiguity_distance_gamma * g;
   po.staged.ambiguity_error_ratio = options.ambiguity_error_ratio;
   po.staged.ambiguity_extra_batches = options.ambiguity_extra_batches;
+  po.staged.symmetry_probe = options.symmetry_probe;
+  po.staged.weakest_mode_probes = options.weakest_mode_probes;
+  po.staged.validation_options = MakeValidationOptions(options, g);
 
   // Template on the base.
   auto t0 = Clock::now();
@@ -297,6 +350,8 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   // The template's coarse candidates are compared by their fit anyway (and
   // the principal-axes fallback competes with them), so no ambiguity refusal.
   ta.placement.staged.ambiguity_distance_mm = 0.0;
+  ta.placement.staged.symmetry_probe = false;
+  ta.placement.staged.validation = nullptr;
   ta.refine = {.max_iterations = 60, .max_correspondence_distance_mm = options.template_icp_distance_gamma * g};
   ta.residual_gate_mm = options.template_icp_distance_gamma * g;
   FRACRECON_ASSIGN_OR_RETURN(const TemplateAlignment alignment,
@@ -335,6 +390,8 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   std::iota(result.placement_order.begin(), result.placement_order.end(), 0);
   std::stable_sort(result.placement_order.begin(), result.placement_order.end(),
                    [&](int a, int b) { return p.fragments[static_cast<size_t>(a)].size > p.fragments[static_cast<size_t>(b)].size; });
+  // The pieces in place, as solids for the pose validation.
+  std::vector<SolidNeighbour> neighbours = {{.points = &p.base.body, .tree = &p.base.body_tree, .pose = base_pose}};
   int rank = 0;
   for (const int k : result.placement_order) {
     FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("solve"));
@@ -349,10 +406,15 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       r.why_unplaced = f.why;
       continue;
     }
+    const PoseValidationInput validation{.body = &f.body_samples, .fracture = &f.fracture_samples, .neighbours = neighbours};
     if (in.fix_pose) {
       poses[static_cast<size_t>(k)] = base_pose * *in.initial_pose;
       r.status = FragmentStatus::kPlaced;
       r.fixed = true;
+      // Reported, not enforced: a person put it there.
+      NoteValidation(ValidatePose(poses[static_cast<size_t>(k)], validation, f.model.samples, full_target,
+                                  po.staged.validation_options),
+                     r);
     } else {
       // Template descriptor points that are still free.
       std::vector<uint8_t> active(static_cast<size_t>(tm.descriptor_points.size()), 1);
@@ -364,7 +426,9 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       if (in.initial_pose) given.push_back(base_pose * *in.initial_pose);
       const double span = 0.55 / static_cast<double>(std::max<size_t>(1, nf));
       const Progress sub = progress.Sub(0.4 + span * rank, 0.4 + span * (rank + 1));
-      FRACRECON_ASSIGN_OR_RETURN(const PlacementResult pr, PlaceFragment(tm, active, full_target, &claimed, f.model, given, po, sub));
+      PlacementOptions pk = po;
+      if (options.pose_validation) pk.staged.validation = &validation;
+      FRACRECON_ASSIGN_OR_RETURN(const PlacementResult pr, PlaceFragment(tm, active, full_target, &claimed, f.model, given, pk, sub));
       r.initial_correspondences = pr.initial_correspondences;
       r.candidate_correspondences = pr.candidate_correspondences;
       r.hypotheses = pr.hypotheses;
@@ -373,6 +437,18 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       r.stage_errors_mm = pr.outcome.stage_errors_mm;
       r.icp_iterations = pr.outcome.iterations;
       r.icp_stop_reason = std::string(IcpStopReasonName(pr.outcome.icp.stop_reason));
+      r.rejected_by_validation = pr.rejected_by_validation;
+      r.rejected_by_check = pr.rejected_by_check;
+      r.matching_seconds = pr.matching_s;
+      r.filtering_seconds = pr.filtering_s;
+      r.hypotheses_seconds = pr.grouping_s;
+      r.testing_seconds = pr.testing_s;
+      if (pr.outcome.validation.checked) {
+        NoteValidation(pr.outcome.validation, r);
+      } else if (pr.placed) {
+        // Validation off: the figures of the placed pose, for the record.
+        NoteValidation(ValidatePose(pr.pose, validation, f.model.samples, full_target, po.staged.validation_options), r);
+      }
       if (!pr.placed) {
         r.why_unplaced = pr.why;
         r.seconds = Since(tk);
@@ -385,6 +461,7 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
     }
     r.placement_rank = rank++;
     occupy(TransformPoints(f.model.dense, poses[static_cast<size_t>(k)]).points);
+    neighbours.push_back({.points = &f.body, .tree = &f.body_tree, .pose = poses[static_cast<size_t>(k)]});
     r.seconds = Since(tk);
   }
   result.timings.push_back({"placement", Since(t0)});

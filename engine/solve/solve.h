@@ -100,6 +100,24 @@ struct SolveOptions {
   double overlap_weight = 1.0;
   // Matched points: outer samples within this of the template after reduction.
   double matched_distance_gamma = 2.0;
+  // Pose validation of every pose that passes the staged test (see
+  // engine/solve/pose_validation.h and docs/decisions/0011-solve-pose-validation.md):
+  // a fragment whose body lies inside the base or a placed fragment (deeper
+  // than contact_tolerance_gamma, counted to max_penetration_depth_gamma), or
+  // whose fracture faces lie beyond the template surface, is not placed there;
+  // the next hypothesis is tried. max_slide_gamma > 0 also refuses poses the
+  // fit does not pin (weakest-direction slide per residual RMS); 0 reports it only.
+  bool pose_validation = true;
+  double contact_tolerance_gamma = 1.0;       // (0, inf)
+  double max_penetration_depth_gamma = 8.0;   // (0, inf)
+  double max_overlap_fraction = 0.05;         // of the fragment's surface samples; [0, 1]
+  double outside_tolerance_gamma = 2.0;       // (0, inf)
+  double max_outside_fraction = 0.25;         // of its fracture-surface samples; [0, 1]
+  double max_slide_gamma = 0.0;               // [0, inf)
+  // The winner spun 180° about its mean outer normal is tested as a rival
+  // (with the ambiguity check; see StagedTestOptions::symmetry_probe).
+  bool symmetry_probe = true;
+  bool weakest_mode_probes = true;  // with it: steps both ways along the fit's weakest mode (StagedTestOptions)
 };
 
 enum class FragmentStatus { kBase, kPlaced, kUnplaced };
@@ -125,6 +143,18 @@ struct FragmentSolveResult {
   std::array<double, 3> stage_errors_mm = {-1, -1, -1};
   int icp_iterations = 0;
   std::string icp_stop_reason;
+  // Pose validation: hypotheses that passed the staged test but were refused
+  // (in all; by overlap, outside, slide), and the figures of the placed pose
+  // (or of the refused best failure) before global alignment; -1 = not checked.
+  int rejected_by_validation = 0;
+  std::array<int, 3> rejected_by_check = {0, 0, 0};
+  double overlap_fraction = -1.0;   // of surface samples inside the base or placed fragments
+  double outside_fraction = -1.0;   // of fracture-surface samples beyond the template surface
+  double slide_mm = -1.0;           // weakest-direction slide per residual RMS (large = the fit does not pin the pose)
+  std::string validation_note;      // the figures in words
+  // Per-step search time (s): spin-image matching, consistency filtering,
+  // hypothesis grouping, staged testing (with validation and rivals).
+  double matching_seconds = 0.0, filtering_seconds = 0.0, hypotheses_seconds = 0.0, testing_seconds = 0.0;
   // Accuracy after global alignment: mean |point-to-plane| of the outer-surface
   // vertices to the template, and per outer vertex (in outer_vertex_indices order).
   double alignment_error_mm = 0.0;
@@ -139,6 +169,9 @@ struct TemplateSolveResult {
   RigidTransform mirrored_to_fractured;  // the registration
   Eigen::Matrix4d intact_to_fractured = Eigen::Matrix4d::Identity();  // registration · mirror
   double gamma_mm = 0.0;               // mean edge length of the intact mesh
+  int points = 0;                      // template vertices (ICP targets)
+  int samples = 0;                     // of those, samples at Δs
+  int spin_images = 0;                 // descriptor points with a spin image (matched against)
   std::string coarse_method;
   bool passed_staged_test = false;
   double residual_mean_mm = 0.0;       // base outer vertices, point-to-plane
