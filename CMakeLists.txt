@@ -15,6 +15,12 @@ option(FRACRECON_WERROR "Treat warnings as errors" OFF)
 option(FRACRECON_BUILD_TESTS "Build the test suite" ON)
 option(FRACRECON_BUILD_BENCH "Build the benchmarks" ON)
 option(FRACRECON_WITH_SERVER "Build fracrecond" ON)
+option(FRACRECON_FUZZ "Build the libFuzzer targets in fuzz/ (clang; forces ASan + UBSan; see script/fuzz)" OFF)
+if(FRACRECON_FUZZ)
+  set(FRACRECON_SANITIZE ON CACHE BOOL "" FORCE)
+  # Coverage for libFuzzer in every target; the fuzz executables link its main.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
@@ -69,6 +75,10 @@ if(FRACRECON_BUILD_BENCH)
 endif()
 if(FRACRECON_WITH_SERVER)
   add_subdirectory(server)
+endif()
+
+if(FRACRECON_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 if(FRACRECON_BUILD_TESTS)

@@ -106,6 +106,23 @@ Status CheckPixelModule(const SliceHeader& h) {
                                              " / (0028,1052) RescaleIntercept " + Fmt(h.rescale_intercept) +
                                              " cannot map stored values to HU");
   }
+  if (h.rows <= 0 || h.columns <= 0) {
+    return MakeError(ErrorCode::kFormat, file + ": (0028,0010) Rows x (0028,0011) Columns is " +
+                                             std::to_string(h.columns) + " x " + std::to_string(h.rows) +
+                                             "; an image needs at least one pixel");
+  }
+  // Native pixel data must hold Rows x Columns samples: checked from the
+  // declared length, so absurd dimensions are refused before any allocation.
+  const uint64_t bytes_needed =
+      uint64_t(h.rows) * uint64_t(h.columns) * uint64_t(h.bits_allocated / 8) * uint64_t(std::max(h.frames, 1));
+  if (h.native_pixel_bytes && *h.native_pixel_bytes < bytes_needed) {
+    return MakeError(ErrorCode::kFormat,
+                     file + ": truncated pixel data: (7FE0,0010) PixelData holds " +
+                         std::to_string(*h.native_pixel_bytes) + " bytes where " + std::to_string(h.columns) +
+                         " x " + std::to_string(h.rows) + " x " + std::to_string(h.bits_allocated) +
+                         " bits need " + std::to_string(bytes_needed) +
+                         " (Rows x Columns do not match the pixel data)");
+  }
   if (IsJpeg2000(h.transfer_syntax_uid)) return {};
   const DcmXfer xfer(h.transfer_syntax_uid.c_str());
   if (xfer.getXfer() == EXS_Unknown) {
@@ -285,6 +302,8 @@ Status DecodeSlice(const SliceHeader& h, int16_t* out, int64_t& clamped) {
 struct ScannedDirectory {
   DirectoryScan scan;
   std::vector<std::vector<SliceHeader>> slices;
+  // Files that are not images, each as "file: what it is" (for reject_other_files).
+  std::vector<std::string> other_files;
 };
 
 SeriesSummary Summarize(std::vector<SliceHeader>& slices) {
@@ -363,12 +382,15 @@ Result<ScannedDirectory> Scan(const fs::path& dir) {
     switch (c.kind) {
       case FileKind::kNotDicom:
         not_dicom.push_back(file);
+        out.other_files.push_back(file.string() + ": not a DICOM file (no DICM marker, no data set at its start)");
         break;
       case FileKind::kUnreadable:
         unreadable.push_back(file.string() + ": " + c.reason);
+        out.other_files.push_back(file.string() + ": unreadable DICOM: " + c.reason);
         break;
       case FileKind::kNonImage:
         ++scan.skipped_non_image;
+        out.other_files.push_back(file.string() + ": DICOM without an image (" + c.reason + ")");
         break;
       case FileKind::kImage: {
         ++scan.dicom_files;
@@ -446,6 +468,13 @@ Result<LoadedSeries> ReadDicomSeries(const std::filesystem::path& dir, const Ser
   if (scan.files_seen == 0) {
     return MakeError(ErrorCode::kNotFound, where + ": empty directory, no files to read");
   }
+  if (options.reject_other_files && !scanned.other_files.empty()) {
+    const size_t more = scanned.other_files.size() - 1;
+    return MakeError(ErrorCode::kFormat,
+                     scanned.other_files.front() +
+                         (more > 0 ? " (and " + std::to_string(more) + " more file(s) that are not images)" : "") +
+                         "; every file of the series must be a DICOM image");
+  }
   if (scan.series.empty()) {
     std::string detail = std::to_string(scan.files_seen) +
                          " file(s): " + std::to_string(scan.skipped_non_dicom) +
@@ -486,6 +515,15 @@ Result<LoadedSeries> ReadDicomSeries(const std::filesystem::path& dir, const Ser
     chosen = ct.front();
   }
 
+  if (options.reject_other_files && scan.series.size() > 1) {
+    // Every file was sent as a slice of one series: name one that is not.
+    const SeriesSummary& other = scan.series[chosen == 0 ? 1 : 0];
+    std::string message = (other.files.empty() ? std::string("a file") : other.files.front()) +
+                          " is not part of the series (" + DescribeSeries(other) + " beside " +
+                          DescribeSeries(scan.series[chosen]) + ")";
+    for (const std::string& problem : other.problems) message += "; " + problem;
+    return MakeError(ErrorCode::kInconsistent, message);
+  }
   const SeriesSummary& summary = scan.series[chosen];
   const std::vector<SliceHeader>& slices = scanned.slices[chosen];
   if (summary.modality != "CT") {

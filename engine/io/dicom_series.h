@@ -80,6 +80,11 @@ struct SeriesReadOptions {
   // of slice positions per mm along the normal (plus 0.005 mm for DS
   // rounding) before the stack counts as tilted. Unitless, range (0, 0.1).
   double orientation_tolerance = 1e-3;
+  // Every file must be a DICOM image: a file that is not DICOM, cannot be
+  // parsed or holds no image fails the read (kFormat, naming it and why)
+  // instead of being skipped with a warning. For uploaded series, where each
+  // file was sent as a slice.
+  bool reject_other_files = false;
 };
 
 struct LoadedSeries {
@@ -102,7 +107,9 @@ struct LoadedSeries {
 //                   nobody decodes; a multi-frame or colour image
 //   kInconsistent   one slice only; missing or duplicate slices; orientation,
 //                   size or pixel spacing differing between slices; gantry tilt
-//   kFormat         missing required tags; truncated or undecodable pixel data
+//   kFormat         missing required tags; truncated or undecodable pixel data;
+//                   Rows x Columns larger than the native pixel data; with
+//                   reject_other_files, a file that is not a DICOM image
 //   kResourceExhausted  more voxels than options.max_voxels
 Result<LoadedSeries> ReadDicomSeries(const std::filesystem::path& dir, const SeriesReadOptions& options = {});
 

@@ -10,6 +10,7 @@
 #include <dcmtk/dcmdata/dcxfer.h>
 
 #include "engine/io/dicom_slice.h"
+#include "engine/io/dicom_structure.h"
 
 namespace fracrecon::io::internal {
 namespace {
@@ -84,6 +85,12 @@ ClassifiedFile ReadSliceHeader(const std::filesystem::path& file) {
       return out;
     }
   }
+  // DCMTK recurses without limit into nested sequences: check first.
+  if (const StructureCheck structure = CheckDicomStructure(file); !structure.ok) {
+    out.kind = FileKind::kUnreadable;
+    out.reason = structure.reason;
+    return out;
+  }
 
   DcmFileFormat format;
   const OFCondition status = format.loadFile(OFFilename(file.string().c_str()), EXS_Unknown, EGL_noChange,
@@ -105,9 +112,21 @@ ClassifiedFile ReadSliceHeader(const std::filesystem::path& file) {
     return out;
   }
   h.has_pixel_data = data.tagExists(DCM_PixelData);
+  if (DcmElement* pixels = nullptr; h.has_pixel_data && !DcmXfer(data.getOriginalXfer()).isEncapsulated() &&
+                                    data.findAndGetElement(DCM_PixelData, pixels).good() && pixels != nullptr) {
+    h.native_pixel_bytes = pixels->getLength();  // the declared length; the value stays on disk
+    std::error_code ec;
+    const uintmax_t file_bytes = std::filesystem::file_size(file, ec);
+    if (!ec && *h.native_pixel_bytes != 0xFFFFFFFFu && *h.native_pixel_bytes > file_bytes && h.read_error.empty()) {
+      h.read_error = "(7FE0,0010) PixelData declares " + std::to_string(*h.native_pixel_bytes) +
+                     " bytes, past the end of the " + std::to_string(file_bytes) + "-byte file";
+    }
+  }
   if (!h.has_pixel_data && !data.tagExists(DCM_Rows)) {
-    out.kind = FileKind::kNonImage;
-    out.reason = "no pixel data";
+    // DCMTK stopping early is why there is no image, not a DICOMDIR-like object.
+    out.kind = status.bad() ? FileKind::kUnreadable : FileKind::kNonImage;
+    out.reason = status.bad() ? std::string("truncated or corrupt before its image (DCMTK: ") + status.text() + ")"
+                              : "no pixel data";
     return out;
   }
   out.kind = FileKind::kImage;

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -46,6 +47,9 @@ struct SliceHeader {
   double rescale_intercept = 0.0;
   std::optional<double> gantry_tilt_deg;  // (0018,1120)
   bool has_pixel_data = false;
+  // The declared length of native (not encapsulated) PixelData, from the
+  // header; nullopt when encapsulated or absent.
+  std::optional<uint32_t> native_pixel_bytes;
   // Set when DCMTK stopped before the end of the file (e.g. truncated pixel
   // data); the header fields above are what could be read.
   std::string read_error;

@@ -428,11 +428,12 @@ TEST(DicomSeries, CorruptJpeg2000FrameIsRefused) {
   EXPECT_ERROR(r, ErrorCode::kFormat, "IM00002.dcm", "JPEG 2000");
 }
 
-TEST(DicomSeries, AbsurdDimensionsHitTheMemoryGuardBeforeAllocating) {
+TEST(DicomSeries, AbsurdDimensionsAreRefusedBeforeAllocating) {
   TempDir tmp("absurd");
   WriteSeries(tmp.path());
   // Claim 65535 x 65535 pixels per slice (8 GiB per slice as int16); the pixel
-  // data stays small, so only a guard from the headers can stop this.
+  // data stays small, so only a check from the headers can stop this: the
+  // declared PixelData length cannot hold that many pixels.
   for (int k = 0; k < kSlices; ++k) {
     EditFile(Slice(tmp.path(), k), [](DcmDataset& d, DcmMetaInfo&) {
       d.putAndInsertUint16(DCM_Rows, 65535);
@@ -440,7 +441,7 @@ TEST(DicomSeries, AbsurdDimensionsHitTheMemoryGuardBeforeAllocating) {
     });
   }
   auto r = ReadDicomSeries(tmp.path());
-  EXPECT_ERROR(r, ErrorCode::kResourceExhausted, "65535 x 65535 x 6", "max_voxels");
+  EXPECT_ERROR(r, ErrorCode::kFormat, "IM00001.dcm", "240 bytes", "65535 x 65535 x 16 bits need 8589672450");
 
   TempDir small("small_limit");
   WriteSeries(small.path());
