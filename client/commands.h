@@ -17,5 +17,8 @@ void AddEvaluateCommand(CLI::App& app, CommandContext& context);  // cmd_evaluat
 void AddSegmentCommand(CLI::App& app, CommandContext& context);   // cmd_segment.cc
 void AddClassifyCommand(CLI::App& app, CommandContext& context);  // cmd_classify.cc
 void AddReconstructCommand(CLI::App& app, CommandContext& context);  // cmd_reconstruct.cc
+// submit, status, watch, list, cancel, fetch against fracrecond (cmd_remote.cc);
+// only in builds with the server (FRACRECON_WITH_SERVER).
+void AddRemoteCommands(CLI::App& app, CommandContext& context);
 
 }  // namespace fracrecon::cli

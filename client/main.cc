@@ -24,6 +24,9 @@ int main(int argc, char** argv) {
   fracrecon::cli::AddSegmentCommand(app, context);
   fracrecon::cli::AddClassifyCommand(app, context);
   fracrecon::cli::AddReconstructCommand(app, context);
+#ifdef FRACRECON_WITH_REMOTE
+  fracrecon::cli::AddRemoteCommands(app, context);
+#endif
 
   try {
     app.parse(argc, argv);

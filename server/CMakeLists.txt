@@ -46,7 +46,8 @@ file(GLOB SERVER_API_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/api/*
 add_library(fracrecon_server_api STATIC ${SERVER_API_SOURCES})
 target_link_libraries(fracrecon_server_api
   PUBLIC fracrecon_server_core fracrecon_proto
-  PRIVATE fracrecon_warnings Boost::headers nlohmann_json::nlohmann_json OpenSSL::SSL)
+  # fracrecon_server_dicom: STOW-RS parts are read by the DICOM adapter (no DCMTK in api/).
+  PRIVATE fracrecon_warnings Boost::headers nlohmann_json::nlohmann_json OpenSSL::SSL fracrecon_server_dicom)
 if(FRACRECON_GRPCPP_REFLECTION)
   target_link_libraries(fracrecon_server_api PRIVATE ${FRACRECON_GRPCPP_REFLECTION})
   target_compile_definitions(fracrecon_server_api PRIVATE FRACRECON_HAVE_GRPC_REFLECTION=1)

@@ -223,11 +223,9 @@ int main(int argc, char** argv) {
   JobManager manager(**store, artifacts, DefaultPipeline(),
                      {.max_concurrent_jobs = max_jobs, .memory_budget_bytes = memory_budget_mib << 20},
                      &metrics);
-  std::unique_ptr<ReceivedSeriesStore> received;
-  if (dicom_port >= 0) {
-    received = std::make_unique<ReceivedSeriesStore>(std::filesystem::path(data_dir) / "received",
-                                                     std::chrono::seconds(dicom_quiet_s));
-  }
+  // Series pushed over DICOM C-STORE (--dicom-port) or stored through STOW-RS (REST) land here.
+  auto received = std::make_unique<ReceivedSeriesStore>(std::filesystem::path(data_dir) / "received",
+                                                        std::chrono::seconds(dicom_quiet_s));
   ReconstructionService service(**store, artifacts, manager, metrics, audit->get(), received.get());
   if (auto started = manager.Start(); !started.ok()) {
     spdlog::error("{}", started.error().message);
@@ -249,7 +247,8 @@ int main(int argc, char** argv) {
                                                .max_body_bytes = max_file_mib << 20,
                                                .tls_cert_file = tls_cert,
                                                .tls_key_file = tls_key,
-                                               .tokens = tokens.get()});
+                                               .tokens = tokens.get(),
+                                               .received = received.get()});
     if (!started.ok()) {
       spdlog::error("{}", started.error().message);
       return 1;
@@ -257,7 +256,7 @@ int main(int argc, char** argv) {
     rest = std::move(started).value();
   }
   std::unique_ptr<DicomReceiver> dicom;
-  if (received) {
+  if (dicom_port >= 0) {
     // DICOM has no TLS here and DCMTK listens on every interface: the allow-list
     // of calling AE titles is not authentication; keep the port on the PACS network.
     auto started = DicomReceiver::Start(

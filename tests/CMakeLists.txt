@@ -53,4 +53,29 @@ if(FRACRECON_WITH_SERVER)
   fracrecon_add_tests(integration integration PATTERN "server_*_test.cc"
     LIBS fracrecon_server_api fracrecon_server_dicom fracrecon_io_dicom fracrecon_phantom
          Boost::headers OpenSSL::SSL OpenSSL::Crypto nlohmann_json::nlohmann_json)
+  # server_cli_test runs the built CLI (bin/fracrecon) against the in-process server.
+  if(TARGET integration_server_cli_test)
+    add_dependencies(integration_server_cli_test fracrecon)
+  endif()
+  # These run the real fracrecond as a child process (SIGKILL restarts, memory
+  # under hostile input, log output searched for patient data).
+  foreach(name restart hostile_input phi)
+    if(TARGET integration_server_${name}_test)
+      add_dependencies(integration_server_${name}_test fracrecond)
+    endif()
+  endforeach()
+  # Peers beyond C++ (tests/python): a Python gRPC client with stubs generated at
+  # test time, and Debian's Orthanc pushing to the C-STORE SCP. Debian's python3
+  # (its python3-grpcio); each skips (exit 77) with a message when what it needs is absent.
+  find_program(FRACRECON_SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  if(FRACRECON_SYSTEM_PYTHON3)
+    foreach(name grpc_client orthanc)
+      add_test(NAME integration_python_${name}
+        COMMAND ${FRACRECON_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/python/${name}_test.py
+          --fracrecond $<TARGET_FILE:fracrecond> --fracrecon $<TARGET_FILE:fracrecon>
+          --proto ${PROJECT_SOURCE_DIR}/proto --work ${CMAKE_BINARY_DIR}/test-tmp/python_${name})
+      set_tests_properties(integration_python_${name} PROPERTIES
+        LABELS integration SKIP_RETURN_CODE 77 TIMEOUT 900 ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+    endforeach()
+  endif()
 endif()

@@ -9,6 +9,7 @@
 
 #include "engine/analyze/result_directory.h"
 #include "engine/io/mesh_io.h"
+#include "engine/solve/mirror.h"
 
 namespace fracrecon::pipeline {
 namespace {
@@ -115,6 +116,35 @@ std::vector<uint8_t> OuterFacesOf(const CaseState& state, int index) {
   return state.classes->fragments[index].OuterFaces();
 }
 
+// The solver's input: the base (state.base_index) and every other tibial
+// fragment, in segment order; fills state.solved_fragments.
+solve::SolveInput SolveInputOf(const ReconstructOptions& options, CaseState& state) {
+  solve::SolveInput input;
+  input.intact = *state.intact_tibia;
+  input.mirror_intact = options.mirror_intact;
+  input.seed = options.seed;
+  const CaseFragment& base = state.fragments[state.base_index];
+  input.base.id = base.id;
+  input.base.mesh = base.mesh;
+  input.base.outer_faces = OuterFacesOf(state, state.base_index);
+  state.solved_fragments.clear();
+  for (size_t i = 0; i < state.fragments.size(); ++i) {
+    const CaseFragment& f = state.fragments[i];
+    // Fibula and talus are whole, unmoved bones: not pieces of the puzzle.
+    if (static_cast<int>(i) == state.base_index || f.bone != segment::Bone::kTibia) continue;
+    solve::FragmentInput& in = input.fragments.emplace_back();
+    in.id = f.id;
+    in.mesh = f.mesh;
+    in.outer_faces = OuterFacesOf(state, static_cast<int>(i));
+    if (auto pose = options.initial_poses.find(f.id); pose != options.initial_poses.end()) {
+      in.initial_pose = pose->second.pose;
+      in.fix_pose = pose->second.fix_pose;
+    }
+    state.solved_fragments.push_back(static_cast<int>(i));
+  }
+  return input;
+}
+
 json SolveFragmentJson(const solve::FragmentSolveResult& f) {
   return {{"id", f.id},
           {"status", std::string(solve::FragmentStatusName(f.status))},
@@ -133,6 +163,12 @@ json SolveFragmentJson(const solve::FragmentSolveResult& f) {
                       {"rejected_at_stage", f.rejected_at_stage},
                       {"stage_errors_mm", f.stage_errors_mm}}},
           {"icp", {{"iterations", f.icp_iterations}, {"stop_reason", f.icp_stop_reason}}},
+          {"validation", {{"rejected", f.rejected_by_validation}, {"rejected_by_check", {{"overlap", f.rejected_by_check[0]},
+                          {"outside", f.rejected_by_check[1]}, {"slide", f.rejected_by_check[2]}}},
+                          {"overlap_fraction", f.overlap_fraction}, {"outside_fraction", f.outside_fraction},
+                          {"slide_mm", f.slide_mm}, {"note", f.validation_note}}},
+          {"timings_s", {{"matching", f.matching_seconds}, {"filtering", f.filtering_seconds},
+                         {"hypotheses", f.hypotheses_seconds}, {"testing", f.testing_seconds}}},
           {"seconds", f.seconds}};
 }
 
@@ -145,10 +181,14 @@ Status WriteSolveJson(const solve::SolveResult& s, const fs::path& path) {
   const json doc = {
       {"schema", "fracrecon.solve/v1"},
       {"template",
-       {{"gamma_mm", t.gamma_mm}, {"coarse_method", t.coarse_method}, {"passed_staged_test", t.passed_staged_test},
+       {{"gamma_mm", t.gamma_mm},
+        {"points", {{"vertices", t.points}, {"samples", t.samples}, {"spin_images", t.spin_images}}},
+        {"coarse_method", t.coarse_method}, {"passed_staged_test", t.passed_staged_test},
         {"residual_mean_mm", t.residual_mean_mm}, {"residual_rms_mm", t.residual_rms_mm},
         {"residual_inlier_fraction", t.residual_inlier_fraction},
-        {"intact_to_fractured", Matrix(t.intact_to_fractured)}, {"icp_iterations", t.icp_iterations},
+        {"intact_to_fractured", Matrix(t.intact_to_fractured)}, {"mirror", Matrix(t.mirror)},
+        {"mirrored_to_fractured", Matrix(t.mirrored_to_fractured.ToMatrix4())},
+        {"residual_point_mean_mm", t.residual_point_mean_mm}, {"icp_iterations", t.icp_iterations},
         {"icp_stop_reason", t.icp_stop_reason}}},
       {"base", SolveFragmentJson(s.base)},
       {"fragments", fragments},
@@ -171,6 +211,76 @@ io::SeriesInfo SeriesInfoOf(const CtInput& ct) {
   info.spacing_mm = g.spacing_mm;
   info.slices = ct.slices > 0 ? ct.slices : g.size.z();
   return info;
+}
+
+
+Result<Eigen::Matrix4d> MatrixFromJson(const json& rows, const std::string& what) {
+  if (!rows.is_array() || rows.size() != 4) return MakeError(ErrorCode::kFormat, what + ": not a 4x4 matrix");
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r) {
+    if (!rows[r].is_array() || rows[r].size() != 4) return MakeError(ErrorCode::kFormat, what + ": not a 4x4 matrix");
+    for (int c = 0; c < 4; ++c) {
+      if (!rows[r][c].is_number()) return MakeError(ErrorCode::kFormat, what + ": a non-number entry");
+      m(r, c) = rows[r][c].get<double>();
+    }
+  }
+  return m;
+}
+
+Result<RigidTransform> RigidFromJson(const json& rows, const std::string& what) {
+  FRACRECON_ASSIGN_OR_RETURN(Eigen::Matrix4d m, MatrixFromJson(rows, what));
+  auto t = RigidTransform::FromMatrix4(m);
+  if (!t.ok()) return MakeError(ErrorCode::kFormat, what + ": " + t.error().message);
+  return std::move(t).value();
+}
+
+Result<solve::FragmentStatus> StatusFromName(const std::string& name, const std::string& what) {
+  for (solve::FragmentStatus s :
+       {solve::FragmentStatus::kBase, solve::FragmentStatus::kPlaced, solve::FragmentStatus::kUnplaced}) {
+    if (solve::FragmentStatusName(s) == name) return s;
+  }
+  return MakeError(ErrorCode::kFormat, what + ": unknown status '" + name + "'");
+}
+
+// One fragment of solve.json back as the solver wrote it (the per-vertex
+// distances are not stored; SolveGlobalOnly computes them again).
+Result<solve::FragmentSolveResult> SolveFragmentFromJson(const json& j, const std::string& what) {
+  if (!j.is_object()) return MakeError(ErrorCode::kFormat, what + ": not an object");
+  solve::FragmentSolveResult f;
+  f.id = j.value("id", "");
+  FRACRECON_ASSIGN_OR_RETURN(f.status, StatusFromName(j.value("status", ""), what + " " + f.id));
+  if (!j.contains("transform")) return MakeError(ErrorCode::kFormat, what + " " + f.id + ": no transform");
+  FRACRECON_ASSIGN_OR_RETURN(f.transform, RigidFromJson(j["transform"], what + " " + f.id + " transform"));
+  f.why_unplaced = j.value("why_unplaced", "");
+  f.fixed = j.value("fixed", false);
+  f.from_initial_pose = j.value("from_initial_pose", false);
+  f.placement_rank = j.value("placement_rank", -1);
+  f.alignment_error_mm = j.value("alignment_error_mm", 0.0);
+  const json points = j.value("points", json::object());
+  f.outer_vertices = points.value("outer_vertices", 0);
+  f.sampled_points = points.value("sampled", 0);
+  f.descriptor_points = points.value("descriptors", 0);
+  f.matched_points = points.value("matched", 0);
+  f.unmatched_points = points.value("unmatched", 0);
+  const json search = j.value("search", json::object());
+  f.initial_correspondences = search.value("initial_correspondences", 0);
+  f.candidate_correspondences = search.value("candidate_correspondences", 0);
+  f.hypotheses = search.value("hypotheses", 0);
+  f.hypotheses_tested = search.value("hypotheses_tested", 0);
+  f.rejected_at_stage = search.value("rejected_at_stage", std::array<int, 4>{0, 0, 0, 0});
+  f.stage_errors_mm = search.value("stage_errors_mm", std::array<double, 3>{-1, -1, -1});
+  const json icp = j.value("icp", json::object());
+  f.icp_iterations = icp.value("iterations", 0);
+  f.icp_stop_reason = icp.value("stop_reason", "");
+  f.seconds = j.value("seconds", 0.0);
+  return f;
+}
+
+int FragmentIndex(const CaseState& state, std::string_view id) {
+  for (size_t i = 0; i < state.fragments.size(); ++i) {
+    if (state.fragments[i].id == id) return static_cast<int>(i);
+  }
+  return -1;
 }
 
 }  // namespace
@@ -243,6 +353,13 @@ Status RunSegmentStageOnCase(const ReconstructOptions& options, CaseState& state
                            {"regions", intact.regions.size()}};
   FRACRECON_RETURN_IF_ERROR(WriteJson(intact_doc, out_dir / "intact" / "segment.json"));
   state.intact_tibia = tibia->surface.mesh;
+  // The later stages start from the meshes as persisted, not as computed: STL
+  // stores float coordinates and is welded again on reading, so a job resumed
+  // from these artifacts after a restart would otherwise see slightly
+  // different surfaces than an uninterrupted run, and the solver's discrete
+  // choices (samples, hypotheses) could differ. Reading them back makes both
+  // paths see the same bytes and give the same result.
+  FRACRECON_RETURN_IF_ERROR(LoadSegmentArtifacts(out_dir, state));
   progress.Report(1.0, std::to_string(state.fragments.size()) + " regions segmented");
   return {};
 }
@@ -299,24 +416,14 @@ Status RunSolveStage(const ReconstructOptions& options, CaseState& state, const 
   }
   const auto t0 = Clock::now();
   FRACRECON_ASSIGN_OR_RETURN(state.base_index, BaseIndex(options, state));
-  solve::SolveInput input;
-  input.intact = *state.intact_tibia;
-  input.mirror_intact = options.mirror_intact;
-  input.seed = options.seed;
-  const CaseFragment& base = state.fragments[state.base_index];
-  input.base.id = base.id;
-  input.base.mesh = base.mesh;
-  input.base.outer_faces = OuterFacesOf(state, state.base_index);
-  state.solved_fragments.clear();
-  for (size_t i = 0; i < state.fragments.size(); ++i) {
-    const CaseFragment& f = state.fragments[i];
-    // Fibula and talus are whole, unmoved bones: not pieces of the puzzle.
-    if (static_cast<int>(i) == state.base_index || f.bone != segment::Bone::kTibia) continue;
-    solve::FragmentInput& in = input.fragments.emplace_back();
-    in.id = f.id;
-    in.mesh = f.mesh;
-    in.outer_faces = OuterFacesOf(state, static_cast<int>(i));
-    state.solved_fragments.push_back(static_cast<int>(i));
+  const solve::SolveInput input = SolveInputOf(options, state);
+  for (const auto& [id, pose] : options.initial_poses) {
+    const bool known = std::any_of(input.fragments.begin(), input.fragments.end(),
+                                   [&id](const solve::FragmentInput& f) { return f.id == id; });
+    if (!known) {
+      return MakeError(ErrorCode::kNotFound, "solve: an initial pose is given for " + id +
+                                                 ", which is not a tibial fragment of this case other than the base");
+    }
   }
   FRACRECON_ASSIGN_OR_RETURN(solve::SolveResult solution,
                              solve::Solve(input, options.solve, progress.Sub(0.0, 0.95)));
@@ -338,6 +445,8 @@ Status RunAnalyzeStage(const ReconstructOptions& options, CaseState& state, cons
   input.engine_version = options.engine_version;
   if (state.fractured && state.intact) {
     input.inputs = io::ResultInputs{.fractured = SeriesInfoOf(*state.fractured), .intact = SeriesInfoOf(*state.intact)};
+  } else if (state.result_inputs) {
+    input.inputs = *state.result_inputs;
   }
   std::vector<const solve::FragmentSolveResult*> solved(state.fragments.size(), nullptr);
   solved[state.base_index] = &solution.base;
@@ -407,6 +516,172 @@ Status LoadClassifyArtifacts(const fs::path& out_dir, CaseState& state) {
     classes.fragments.push_back(std::move(c));
   }
   state.classes = std::move(classes);
+  return {};
+}
+
+Status LoadSolveArtifacts(const fs::path& dir, const ReconstructOptions& options, CaseState& state) {
+  if (state.fragments.empty() || !state.intact_tibia) {
+    return MakeError(ErrorCode::kInternal, "solve artifacts: no fragments (LoadSegmentArtifacts first)");
+  }
+  const std::string where = (dir / "solve.json").string();
+  FRACRECON_ASSIGN_OR_RETURN(json doc, ReadJson(dir / "solve.json"));
+  if (doc.value("schema", "") != "fracrecon.solve/v1" || !doc.contains("template") || !doc.contains("base") ||
+      !doc.contains("fragments") || !doc["fragments"].is_array()) {
+    return MakeError(ErrorCode::kFormat, where + ": not a fracrecon.solve/v1 document");
+  }
+  solve::SolveResult s;
+  const json& t = doc["template"];
+  solve::TemplateSolveResult& tr = s.template_result;
+  FRACRECON_ASSIGN_OR_RETURN(tr.intact_to_fractured,
+                             MatrixFromJson(t.value("intact_to_fractured", json()), where + ": intact_to_fractured"));
+  if (t.contains("mirror")) {
+    FRACRECON_ASSIGN_OR_RETURN(tr.mirror, MatrixFromJson(t["mirror"], where + ": mirror"));
+  } else if (options.mirror_intact) {
+    // Written before the mirror was recorded: the solver's default plane.
+    tr.mirror = solve::MirrorMatrix(solve::SagittalPlaneThroughCentroid(*state.intact_tibia));
+  }
+  if (t.contains("mirrored_to_fractured")) {
+    FRACRECON_ASSIGN_OR_RETURN(tr.mirrored_to_fractured,
+                               RigidFromJson(t["mirrored_to_fractured"], where + ": mirrored_to_fractured"));
+  } else {
+    const Eigen::Matrix4d m = tr.intact_to_fractured * tr.mirror.inverse();
+    FRACRECON_ASSIGN_OR_RETURN(tr.mirrored_to_fractured, RigidFromJson(Matrix(m), where + ": intact_to_fractured"));
+  }
+  tr.gamma_mm = t.value("gamma_mm", 0.0);
+  tr.coarse_method = t.value("coarse_method", "");
+  tr.passed_staged_test = t.value("passed_staged_test", false);
+  tr.residual_mean_mm = t.value("residual_mean_mm", 0.0);
+  tr.residual_rms_mm = t.value("residual_rms_mm", 0.0);
+  tr.residual_inlier_fraction = t.value("residual_inlier_fraction", 0.0);
+  tr.residual_point_mean_mm = t.value("residual_point_mean_mm", 0.0);
+  tr.icp_iterations = t.value("icp_iterations", 0);
+  tr.icp_stop_reason = t.value("icp_stop_reason", "");
+  FRACRECON_ASSIGN_OR_RETURN(tr.mesh, io::ReadStl(dir / "template.stl"));
+
+  FRACRECON_ASSIGN_OR_RETURN(s.base, SolveFragmentFromJson(doc["base"], where + ": base"));
+  const int base_index = FragmentIndex(state, s.base.id);
+  if (base_index < 0) {
+    return MakeError(ErrorCode::kInconsistent, where + ": base " + s.base.id + " is not among the segmented fragments");
+  }
+  std::vector<int> solved;
+  for (const json& j : doc["fragments"]) {
+    FRACRECON_ASSIGN_OR_RETURN(solve::FragmentSolveResult f, SolveFragmentFromJson(j, where + ": fragment"));
+    const int index = FragmentIndex(state, f.id);
+    if (index < 0 || index == base_index) {
+      return MakeError(ErrorCode::kInconsistent, where + ": fragment " + f.id + " is not a segmented non-base fragment");
+    }
+    solved.push_back(index);
+    s.fragments.push_back(std::move(f));
+  }
+  // The solver's fragments are the non-base tibial ones in segment order.
+  std::vector<int> expected;
+  for (size_t i = 0; i < state.fragments.size(); ++i) {
+    if (static_cast<int>(i) != base_index && state.fragments[i].bone == segment::Bone::kTibia) {
+      expected.push_back(static_cast<int>(i));
+    }
+  }
+  if (solved != expected) {
+    return MakeError(ErrorCode::kInconsistent, where + ": its fragments differ from the segmentation's tibial fragments");
+  }
+  for (size_t k = 0; k < s.fragments.size(); ++k) {
+    if (s.fragments[k].placement_rank >= 0) s.placement_order.push_back(static_cast<int>(k));
+  }
+  std::sort(s.placement_order.begin(), s.placement_order.end(),
+            [&](int a, int b) { return s.fragments[a].placement_rank < s.fragments[b].placement_rank; });
+  const json global = doc.value("global_alignment", json::object());
+  s.global.ran = global.value("ran", false);
+  s.global.iterations = global.value("iterations", 0);
+  s.global.stop_reason = global.value("stop_reason", "");
+  s.global.error_before_mm = global.value("error_before_mm", 0.0);
+  s.global.error_mm = global.value("error_mm", 0.0);
+  s.global.penetrating_points_before = global.value("penetrating_points_before", 0);
+  s.global.penetrating_points_after = global.value("penetrating_points_after", 0);
+  s.global_alignment_error_mm = doc.value("global_alignment_error_mm", 0.0);
+  s.total_seconds = doc.value("total_s", 0.0);
+  state.base_index = base_index;
+  state.solved_fragments = std::move(solved);
+  state.solution = std::move(s);
+  return {};
+}
+
+Status LoadAnalyzeArtifacts(const fs::path& dir, CaseState& state) {
+  FRACRECON_ASSIGN_OR_RETURN(io::ReconstructionResult previous,
+                             io::ReadResult(dir / "result.json", {.check_files = false}));
+  state.result_inputs = previous.inputs;
+  for (const auto& [stage, seconds] : previous.timings_s) {
+    // analyze, adjust and total belong to the revision that is made next.
+    if (stage != "total" && stage != "analyze" && stage != "adjust") state.timings_s[stage] = seconds;
+  }
+  return {};
+}
+
+Status RunAdjustStage(const ReconstructOptions& options, const FragmentAdjustment& adjustment, CaseState& state,
+                      const fs::path& out_dir, const Progress& progress) {
+  if (!state.solution || state.base_index < 0 || !state.intact_tibia) {
+    return MakeError(ErrorCode::kInternal, "adjust: no solve state (LoadSolveArtifacts first)");
+  }
+  const auto t0 = Clock::now();
+  const int index = FragmentIndex(state, adjustment.fragment_id);
+  if (index < 0) {
+    std::string ids;
+    for (const CaseFragment& f : state.fragments) ids += (ids.empty() ? "" : ", ") + f.id;
+    return MakeError(ErrorCode::kNotFound,
+                     "fragment " + adjustment.fragment_id + " is not among the segmented fragments (" + ids + ")");
+  }
+  if (index == state.base_index) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "fragment " + adjustment.fragment_id +
+                         " is the base fragment: the others are placed relative to it, so it has no pose to adjust");
+  }
+  const CaseFragment& fragment = state.fragments[index];
+  if (fragment.bone != segment::Bone::kTibia) {
+    return MakeError(ErrorCode::kInvalidArgument, "fragment " + fragment.id + " is the " +
+                                                      std::string(segment::BoneName(fragment.bone)) +
+                                                      ", not a tibial fragment: only tibial fragments are placed");
+  }
+  const std::vector<int> solved_before = state.solved_fragments;
+  solve::SolveInput input = SolveInputOf(options, state);
+  if (state.solved_fragments != solved_before || input.fragments.size() != state.solution->fragments.size()) {
+    return MakeError(ErrorCode::kInconsistent, "adjust: the solve state does not match the fragments");
+  }
+  solve::SolveResult previous = *state.solution;
+  size_t k = 0;
+  int next_rank = 0;
+  for (size_t j = 0; j < previous.fragments.size(); ++j) {
+    solve::FragmentSolveResult& r = previous.fragments[j];
+    next_rank = std::max(next_rank, r.placement_rank + 1);
+    if (state.solved_fragments[j] == index) k = j;
+    // A pose a user fixed earlier stays where it was put.
+    if (r.fixed && r.status == solve::FragmentStatus::kPlaced) {
+      input.fragments[j].initial_pose = r.transform;
+      input.fragments[j].fix_pose = true;
+    }
+  }
+  solve::FragmentSolveResult& adjusted = previous.fragments[k];
+  if (adjusted.status != solve::FragmentStatus::kPlaced) {
+    adjusted.status = solve::FragmentStatus::kPlaced;
+    adjusted.why_unplaced.clear();
+    adjusted.placement_rank = next_rank;
+    previous.placement_order.push_back(static_cast<int>(k));
+  }
+  adjusted.transform = adjustment.pose;
+  adjusted.fixed = adjustment.fix_pose;
+  input.fragments[k].initial_pose = adjustment.pose;
+  input.fragments[k].fix_pose = adjustment.fix_pose;
+  progress.Report(0.0, "re-solving from global alignment with " + fragment.id + " at the given pose");
+  FRACRECON_ASSIGN_OR_RETURN(solve::SolveResult solution,
+                             solve::SolveGlobalOnly(input, previous, options.solve, progress.Sub(0.0, 0.95)));
+  if (solution.fragments[k].status != solve::FragmentStatus::kPlaced) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "fragment " + fragment.id + " cannot be placed: " + solution.fragments[k].why_unplaced);
+  }
+  FRACRECON_RETURN_IF_ERROR(CreateDirectory(out_dir));
+  FRACRECON_RETURN_IF_ERROR(io::WriteStl(solution.template_result.mesh, out_dir / "template.stl"));
+  FRACRECON_RETURN_IF_ERROR(WriteSolveJson(solution, out_dir / "solve.json"));
+  state.solution = std::move(solution);
+  state.result.reset();
+  state.timings_s["adjust"] = SecondsSince(t0);
+  progress.Report(1.0, fragment.id + " adjusted");
   return {};
 }
 

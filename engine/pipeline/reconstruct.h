@@ -9,7 +9,9 @@
 // Artifacts beyond the contract's files, for resuming and for people:
 //   segment.json, classes.json, classes/<id>.ply (face attribute "class"),
 //   intact/segment.json and intact/tibia.stl (the intact tibia, intact frame),
-//   solve.json (per fragment: status, transform, why unplaced, search figures).
+//   solve.json (per fragment: status, transform, why unplaced, search figures;
+//   the template registration), enough to re-solve from global alignment
+//   (RunAdjustStage) without searching again.
 #pragma once
 
 #include <filesystem>
@@ -23,6 +25,7 @@
 #include "engine/core/mesh.h"
 #include "engine/core/progress.h"
 #include "engine/core/result.h"
+#include "engine/core/rigid_transform.h"
 #include "engine/io/result_io.h"
 #include "engine/pipeline/ct_input.h"
 #include "engine/pipeline/segment_stage.h"
@@ -49,6 +52,15 @@ struct ReconstructOptions {
   // Manual hook: the base fragment's id ("F3"); empty = the segmentation's
   // choice (the proximal tibial shaft piece, F1).
   std::string base_fragment;
+  // Manual hooks of the full solve, per fragment id ("F3"): a pose (fractured
+  // -> reduced, LPS mm) tried before any descriptor hypothesis, or kept
+  // exactly when fix_pose. An id that is not a non-base tibial fragment of the
+  // case fails the solve stage (kNotFound).
+  struct InitialPose {
+    RigidTransform pose = {};
+    bool fix_pose = false;
+  };
+  std::map<std::string, InitialPose> initial_poses = {};
   std::string engine_version;
 };
 
@@ -72,6 +84,9 @@ struct CaseState {
   std::vector<int> solved_fragments;    // indices into `fragments` of SolveResult::fragments, in order
   int base_index = -1;                  // index into `fragments` of the solver's base
   std::optional<io::ReconstructionResult> result;
+  // The series' summary from an earlier result.json, for analyze when the
+  // series themselves are not loaded (an adjustment re-uses artifacts only).
+  std::optional<io::ResultInputs> result_inputs;
   std::map<std::string, double> timings_s;  // per stage (ingest, segment, surface, partition, ...)
   std::vector<std::string> warnings;        // for the report and the terminal
 };
@@ -98,6 +113,36 @@ Status RunAnalyzeStage(const ReconstructOptions& options, CaseState& state, cons
 // STL files; classes from classes/*.ply. kNotFound when the artifacts are absent.
 Status LoadSegmentArtifacts(const std::filesystem::path& out_dir, CaseState& state);
 Status LoadClassifyArtifacts(const std::filesystem::path& out_dir, CaseState& state);
+
+// The solve stage's state from an earlier run's (or revision's) solve.json and
+// template.stl in `dir`: state.solution (template registration, per fragment
+// status, transform and whether it was fixed), base_index and
+// solved_fragments. Needs the fragments (LoadSegmentArtifacts) first.
+// kNotFound when absent; kFormat / kInconsistent when solve.json does not
+// match the fragments.
+Status LoadSolveArtifacts(const std::filesystem::path& dir, const ReconstructOptions& options, CaseState& state);
+// The series' summary (state.result_inputs) and the stage timings up to solve
+// from an earlier result.json in `dir`. kNotFound when absent.
+Status LoadAnalyzeArtifacts(const std::filesystem::path& dir, CaseState& state);
+
+// A user's pose for one fragment.
+struct FragmentAdjustment {
+  std::string fragment_id = {};  // "F3": a tibial fragment other than the base
+  RigidTransform pose = {};      // fractured -> reduced, LPS mm
+  // true: the fragment stays exactly at `pose` (solve's fix_pose); false: the
+  // global alignment starts from `pose` and may move it.
+  bool fix_pose = false;
+};
+
+// Puts one fragment at a user's pose and re-solves from global alignment only
+// (solve::SolveGlobalOnly) on state.solution: the template registration and
+// the other fragments' placements are kept, and fragments fixed by earlier
+// adjustments stay fixed. Writes template.stl and solve.json into `out_dir`;
+// RunAnalyzeStage follows. kNotFound for an unknown fragment id,
+// kInvalidArgument for the base, a non-tibial fragment, or a fragment whose
+// outer surface is too small to place.
+Status RunAdjustStage(const ReconstructOptions& options, const FragmentAdjustment& adjustment, CaseState& state,
+                      const std::filesystem::path& out_dir, const Progress& progress = {});
 
 // All stages in order. The CT must fit in memory; `out_dir` is created.
 Result<io::ReconstructionResult> Reconstruct(const ReconstructRequest& request, const ReconstructOptions& options,

@@ -203,7 +203,7 @@ grpc::Status GrpcReconstructionService::GetResult(grpc::ServerContext* context,
                                                   v1::JobResult* response) {
   auto caller = Authenticate(context, "GetResult");
   if (!caller.ok()) return Fail(caller.error(), "GetResult");
-  auto result = core_.GetResult(*caller, request->job_id());
+  auto result = core_.GetResult(*caller, request->job_id(), request->revision());
   if (!result.ok()) return Fail(result.error(), "GetResult");
   *response = ToProto(result.value());
   return grpc::Status::OK;
@@ -250,12 +250,21 @@ grpc::Status GrpcReconstructionService::DownloadArtifact(grpc::ServerContext* co
 
 grpc::Status GrpcReconstructionService::AdjustFragment(grpc::ServerContext* context,
                                                        const v1::AdjustFragmentRequest* request,
-                                                       v1::JobResult*) {
+                                                       v1::JobResult* response) {
   auto caller = Authenticate(context, "AdjustFragment");
   if (!caller.ok()) return Fail(caller.error(), "AdjustFragment");
-  const ApiStatus status = core_.AdjustFragment(*caller, request->job_id(), request->fragment_id());
-  return Fail(status.ok() ? ApiError{ApiCode::kInternal, "AdjustFragment answered without a result"} : status.error(),
-              "AdjustFragment");
+  // The re-solve runs on this thread; a client that goes away (or whose
+  // deadline passes) cancels it at the engine's next progress report.
+  CancelToken cancel;
+  const Progress progress(
+      [context, cancel](double, std::string_view) {
+        if (Gone(context)) cancel.Cancel();
+      },
+      cancel);
+  auto result = core_.AdjustFragment(*caller, FromProto(*request), progress);
+  if (!result.ok()) return Fail(result.error(), "AdjustFragment");
+  *response = ToProto(result.value());
+  return grpc::Status::OK;
 }
 
 grpc::Status GrpcReconstructionService::DeleteJob(grpc::ServerContext* context,

@@ -135,6 +135,7 @@ v1::JobResult ToProto(const JobResultInfo& r) {
   v1::JobResult out;
   out.set_job_id(r.job.id);
   out.set_revision(r.revision);
+  out.set_latest_revision(r.latest_revision);
   out.set_state(ToProto(r.job.state));
   for (const ArtifactInfo& a : r.artifacts) {
     v1::Artifact* artifact = out.add_artifacts();
@@ -169,6 +170,13 @@ CreateJobInput FromProto(const v1::CreateJobRequest& request) {
           .parameters = FromProto(request.parameters()),
           .fractured_series_instance_uid = request.fractured_series_instance_uid(),
           .intact_series_instance_uid = request.intact_series_instance_uid()};
+}
+
+AdjustFragmentInput FromProto(const v1::AdjustFragmentRequest& request) {
+  return {.job_id = request.job_id(),
+          .fragment_id = request.fragment_id(),
+          .transform = std::vector<double>(request.transform().values().begin(), request.transform().values().end()),
+          .fix_pose = request.fix_pose()};
 }
 
 JobParameters FromProto(const v1::JobParameters& parameters) {

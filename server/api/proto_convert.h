@@ -21,6 +21,7 @@ v1::SeriesRole ToProto(SeriesRole role);
 v1::ListReceivedSeriesResponse ToProto(const std::vector<ReceivedSeries>& series);
 // CreateJobRequest -> the core's input (both adapters).
 CreateJobInput FromProto(const v1::CreateJobRequest& request);
+AdjustFragmentInput FromProto(const v1::AdjustFragmentRequest& request);
 
 JobParameters FromProto(const v1::JobParameters& parameters);
 ApiResult<SeriesRole> FromProto(v1::SeriesRole role);

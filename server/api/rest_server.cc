@@ -3,6 +3,7 @@
 #include <sys/socket.h>
 #include <sys/time.h>
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 
@@ -15,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "server/api/proto_convert.h"
+#include "server/api/rest_ingest.h"
 #include "server/core/status_table.h"
 
 namespace fracrecon::server {
@@ -47,7 +49,20 @@ Response Problem(const Request& req, const ApiError& error) {
   Response res{static_cast<http::status>(row.http_status), req.version()};
   res.set(http::field::content_type, "application/problem+json");
   res.keep_alive(req.keep_alive());
-  res.body() = body.dump();
+  // The detail may quote request bytes that are not UTF-8: replace them, since
+  // dump() would throw and end the connection thread (found by fuzz_rest_request).
+  res.body() = body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  res.prepare_payload();
+  return res;
+}
+
+std::string_view View(beast::string_view text) { return {text.data(), text.size()}; }
+
+Response FromIngest(const Request& req, IngestAnswer answer) {
+  Response res{static_cast<http::status>(answer.http_status), req.version()};
+  res.set(http::field::content_type, answer.content_type);
+  res.keep_alive(req.keep_alive());
+  res.body() = std::move(answer.body);
   res.prepare_payload();
   return res;
 }
@@ -144,7 +159,12 @@ struct RestServer::Impl {
             stream.shutdown(handshake_error);  // close_notify; errors from a vanished client do not matter
           }
         } else {
-          Serve(s, peer);
+          // An exception escaping a handler must end this connection, not the process.
+          try {
+            Serve(s, peer);
+          } catch (const std::exception& e) {
+            spdlog::error("REST connection from {} ended by an exception: {}", peer, e.what());
+          }
         }
         boost::system::error_code ignored;
         s.shutdown(tcp::socket::shutdown_both, ignored);
@@ -159,14 +179,31 @@ struct RestServer::Impl {
     beast::flat_buffer buffer;
     while (!stopping) {
       http::request_parser<http::string_body> parser;
-      parser.body_limit(static_cast<uint64_t>(options.max_body_bytes));
       parser.header_limit(16 * 1024);
+      // The header first: a multipart body (several files) has its own, larger limit,
+      // and a declared Content-Length past it is refused before any body is read
+      // (a client that sent Expect: 100-continue then sends nothing).
+      parser.body_limit(static_cast<uint64_t>(std::max(options.max_body_bytes, options.max_multipart_bytes)));
       boost::system::error_code ec;
-      http::read(socket, buffer, parser, ec);
-      if (ec == http::error::body_limit) {
+      http::read_header(socket, buffer, parser, ec);
+      const bool multipart =
+          beast::iequals(parser.get()[http::field::content_type].substr(0, 10), "multipart/");
+      const int64_t limit = multipart ? options.max_multipart_bytes : options.max_body_bytes;
+      bool too_large = ec == http::error::body_limit ||
+                       (!ec && parser.content_length() && *parser.content_length() > static_cast<uint64_t>(limit));
+      if (!ec && !too_large) {
+        parser.body_limit(static_cast<uint64_t>(limit));  // counts the body bytes still to come (chunked too)
+        if (beast::iequals(parser.get()[http::field::expect], "100-continue")) {
+          static constexpr char kContinue[] = "HTTP/1.1 100 Continue\r\n\r\n";
+          asio::write(socket, asio::buffer(kContinue, sizeof kContinue - 1), ec);
+        }
+        if (!ec) http::read(socket, buffer, parser, ec);
+        too_large = ec == http::error::body_limit;
+      }
+      if (too_large) {
         Request req;
-        Response res = Problem(req, {ApiCode::kResourceExhausted, "request body larger than " +
-                                                                      std::to_string(options.max_body_bytes) + " bytes"});
+        Response res = Problem(req, {ApiCode::kResourceExhausted,
+                                     "request body larger than " + std::to_string(limit) + " bytes"});
         res.keep_alive(false);
         http::write(socket, res, ec);
         break;
@@ -229,6 +266,15 @@ struct RestServer::Impl {
           caller, query.count("complete_only") && query.at("complete_only") == "true");
       if (!series.ok()) return Problem(req, series.error());
       return Json(req, http::status::ok, ToJson(ToProto(series.value())));
+    }
+    // DICOMweb STOW-RS: POST /dicomweb/studies[/{study}] into the received series.
+    if (parts.size() >= 2 && parts.size() <= 3 && parts[0] == "dicomweb" && parts[1] == "studies" &&
+        method == http::verb::post) {
+      auto answer = StoreInstancesStowRs(options.received, core.metrics(), View(req[http::field::content_type]),
+                                         req.body(), parts.size() == 3 ? parts[2] : "",
+                                         {.max_parts = options.max_multipart_parts});
+      if (!answer.ok()) return Problem(req, answer.error());
+      return FromIngest(req, std::move(answer).value());
     }
     if (parts.size() < 2 || parts[0] != "v1" || Verb(parts[1]).first != "jobs") {
       return Problem(req, {ApiCode::kNotFound, "no resource " + path});
@@ -299,7 +345,31 @@ struct RestServer::Impl {
       return Events(req, socket, caller, job_id, streamed);
     }
     if (resource == "result" && parts.size() == 4 && method == http::verb::get) {
-      auto result = core.GetResult(caller, job_id);
+      int revision = 0;
+      if (query.count("revision")) {
+        try {
+          revision = std::stoi(query.at("revision"));
+        } catch (const std::exception&) {
+          return Problem(req, {ApiCode::kInvalidArgument, "revision: not a number"});
+        }
+      }
+      auto result = core.GetResult(caller, job_id, revision);
+      if (!result.ok()) return Problem(req, result.error());
+      return Json(req, http::status::ok, ToJson(ToProto(result.value())));
+    }
+    // POST /v1/jobs/{id}/fragments/{fragment_id}:adjust, body AdjustFragmentRequest
+    // (transform, fix_pose); the ids come from the path.
+    if (resource == "fragments" && parts.size() == 5 && method == http::verb::post) {
+      const auto [fragment_id, fragment_verb] = Verb(parts[4]);
+      if (fragment_verb != "adjust") return Problem(req, {ApiCode::kNotFound, "no method :" + fragment_verb});
+      v1::AdjustFragmentRequest body;
+      if (!req.body().empty()) {
+        const ApiStatus parsed = FromJson(req.body(), body);
+        if (!parsed.ok()) return Problem(req, parsed.error());
+      }
+      body.set_job_id(job_id);
+      body.set_fragment_id(fragment_id);
+      auto result = core.AdjustFragment(caller, FromProto(body));
       if (!result.ok()) return Problem(req, result.error());
       return Json(req, http::status::ok, ToJson(ToProto(result.value())));
     }
@@ -325,6 +395,14 @@ struct RestServer::Impl {
         auto series = core.CommitSeries(caller, job_id, role.value());
         if (!series.ok()) return Problem(req, series.error());
         return Json(req, http::status::ok, ToJson(ToProto(series.value())));
+      }
+      if (parts.size() == 6 && parts[5] == "files" && method == http::verb::post) {
+        // multipart/form-data: several files in one request (rest_ingest.h).
+        auto answer = UploadMultipartFiles(core, caller, job_id, role.value(),
+                                           View(req[http::field::content_type]), req.body(),
+                                           {.max_parts = options.max_multipart_parts});
+        if (!answer.ok()) return Problem(req, answer.error());
+        return FromIngest(req, std::move(answer).value());
       }
       if (parts.size() == 7 && parts[5] == "files") {
         const std::string& name = parts[6];

@@ -1,12 +1,19 @@
 #include "server/core/reconstruction_service.h"
 
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <random>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include "engine/core/rigid_transform.h"
 #include "engine/io/dicom_series.h"
+#include "engine/pipeline/reconstruct.h"
 #include "server/core/sha256.h"
 #include "server/core/status_table.h"
 
@@ -21,6 +28,133 @@ ApiStatus ValidateRequestId(const std::string& id) {
     if (!ok) return MakeApiError(ApiCode::kInvalidArgument, "request_id: only [A-Za-z0-9._:-] are allowed");
   }
   return {};
+}
+
+
+namespace fs = std::filesystem;
+
+// Result revisions (docs/decisions/0026): the top of the result directory is
+// always the latest revision; revision.json there names it (absent = 1, the
+// pipeline's own result). Once a job has been adjusted, every revision n is
+// also kept whole under revisions/<n>/.
+constexpr char kRevisionFile[] = "revision.json";
+constexpr char kRevisionsDir[] = "revisions";
+
+ApiResult<int> LatestRevision(const fs::path& dir) {
+  std::error_code ec;
+  if (!fs::exists(dir / kRevisionFile, ec)) return 1;
+  std::ifstream in(dir / kRevisionFile);
+  const nlohmann::json doc = nlohmann::json::parse(in, nullptr, false);
+  if (doc.is_discarded() || !doc.is_object() || !doc.contains("revision") || !doc["revision"].is_number_integer() ||
+      doc["revision"].get<int>() < 1) {
+    return MakeApiError(ApiCode::kDataLoss, "revision.json of the result directory is corrupted");
+  }
+  return doc["revision"].get<int>();
+}
+
+// Through a temporary file and a rename: a reader sees the old or the new file.
+ApiStatus WriteFileAtomically(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp-adjust";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out << text;
+    out.flush();
+    if (!out) return MakeApiError(ApiCode::kInternal, "adjust: cannot write " + path.filename().string());
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) return MakeApiError(ApiCode::kInternal, "adjust: cannot replace " + path.filename().string());
+  return {};
+}
+
+// Copies `from` (a file or a directory tree) to `to`, replacing what is there.
+ApiStatus CopyInto(const fs::path& from, const fs::path& to) {
+  std::error_code ec;
+  fs::create_directories(to.parent_path(), ec);
+  fs::copy(from, to, fs::copy_options::recursive | fs::copy_options::overwrite_existing, ec);
+  if (ec) {
+    return MakeApiError(ApiCode::kInternal, "adjust: cannot copy " + from.filename().string() + ": " + ec.message());
+  }
+  return {};
+}
+
+// The files that make up one revision (the rest of the result directory,
+// labels, segmentation and classes, is shared by all revisions).
+constexpr std::array<const char*, 6> kRevisionEntries = {"result.json",  "report.html", "solve.json",
+                                                          "template.stl", "fragments",   "reduced"};
+
+// Keeps revision 1 (the pipeline's result) under revisions/1/ before the
+// first adjustment replaces the top of the result directory.
+ApiStatus ArchiveFirstRevision(const fs::path& dir) {
+  const fs::path target = dir / kRevisionsDir / "1";
+  std::error_code ec;
+  if (fs::exists(target / "result.json", ec)) return {};
+  const fs::path staging = dir / kRevisionsDir / "1-staging";
+  fs::remove_all(staging, ec);
+  for (const char* entry : kRevisionEntries) {
+    if (fs::exists(dir / entry, ec)) FRACRECON_API_RETURN_IF_ERROR(CopyInto(dir / entry, staging / entry));
+  }
+  fs::remove_all(target, ec);
+  fs::rename(staging, target, ec);
+  if (ec) return MakeApiError(ApiCode::kInternal, "adjust: cannot keep revision 1: " + ec.message());
+  return {};
+}
+
+// Every file of a finished revision directory over the top of the result
+// directory, one rename per file.
+ApiStatus Publish(const fs::path& revision_dir, const fs::path& dir) {
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(revision_dir, ec); !ec && it != fs::recursive_directory_iterator();
+       it.increment(ec)) {
+    if (!it->is_regular_file(ec)) continue;
+    const fs::path rel = fs::relative(it->path(), revision_dir, ec);
+    if (ec) break;
+    if (rel == "adjust.json") continue;
+    fs::create_directories((dir / rel).parent_path(), ec);
+    const fs::path tmp = (dir / rel).string() + ".tmp-adjust";
+    fs::copy_file(it->path(), tmp, fs::copy_options::overwrite_existing, ec);
+    if (!ec) fs::rename(tmp, dir / rel, ec);
+    if (ec) return MakeApiError(ApiCode::kInternal, "adjust: cannot publish " + rel.string() + ": " + ec.message());
+  }
+  if (ec) return MakeApiError(ApiCode::kInternal, "adjust: cannot read the new revision: " + ec.message());
+  return {};
+}
+
+bool IsFragmentId(const std::string& id) {
+  if (id.size() < 2 || id.size() > 12 || id[0] != 'F') return false;
+  return std::all_of(id.begin() + 1, id.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+ApiResult<RigidTransform> ValidateAdjustment(const AdjustFragmentInput& input) {
+  if (input.fragment_id.empty()) return MakeApiError(ApiCode::kInvalidArgument, "fragment_id: required (e.g. F2)");
+  if (!IsFragmentId(input.fragment_id)) {
+    return MakeApiError(ApiCode::kInvalidArgument, "fragment_id: '" + input.fragment_id.substr(0, 32) +
+                                                       "' is not a fragment id (F1, F2, ... as in result.json)");
+  }
+  if (input.transform.size() != 16) {
+    return MakeApiError(ApiCode::kInvalidArgument,
+                        "transform: a row-major 4x4 rigid matrix of 16 values is needed, got " +
+                            std::to_string(input.transform.size()) + " values");
+  }
+  Eigen::Matrix4d m;
+  for (int k = 0; k < 16; ++k) {
+    if (!std::isfinite(input.transform[static_cast<size_t>(k)])) {
+      return MakeApiError(ApiCode::kInvalidArgument, "transform: value " + std::to_string(k) + " is not finite");
+    }
+    m(k / 4, k % 4) = input.transform[static_cast<size_t>(k)];
+  }
+  auto pose = RigidTransform::FromMatrix4(m, 1e-6);
+  if (!pose.ok()) return MakeApiError(ApiCode::kInvalidArgument, "transform: " + pose.error().message);
+  return std::move(pose).value();
+}
+
+// Engine messages name server paths; the caller sees them relative to the job.
+ApiError WithoutPaths(ApiError error, const fs::path& dir) {
+  const std::string prefix = dir.string() + "/";
+  for (size_t at = error.message.find(prefix); at != std::string::npos; at = error.message.find(prefix)) {
+    error.message.erase(at, prefix.size());
+  }
+  return error;
 }
 
 }  // namespace
@@ -252,13 +386,20 @@ ApiResult<SeriesRecord> ReconstructionService::CommitSeriesUnaudited(const Calle
   FRACRECON_API_ASSIGN_OR_RETURN(std::filesystem::path dir, artifacts_.SeriesDirectory(job_id, role));
   // The series must load as a CT volume: ReadDicomSeries reads every header and
   // the pixel data, and names the file and problem when it cannot.
-  auto loaded = io::ReadDicomSeries(dir);
+  // Every uploaded file was sent as a slice: one that is not a DICOM image is
+  // refused (naming it), not skipped.
+  auto loaded = io::ReadDicomSeries(dir, {.reject_other_files = true});
   if (!loaded.ok()) {
     ApiError error = FromEngine(loaded.error());
     // Report file names relative to the series, not server paths.
     const std::string prefix = dir.string() + "/";
     for (size_t at = error.message.find(prefix); at != std::string::npos; at = error.message.find(prefix)) {
       error.message.erase(at, prefix.size());
+    }
+    // Series-level messages name the directory itself ("DIR: no CT series"):
+    // the server's path is not the client's business (server_hostile_input_test).
+    for (size_t at = error.message.find(dir.string()); at != std::string::npos; at = error.message.find(dir.string())) {
+      error.message.replace(at, dir.string().size(), "the uploaded files");
     }
     error.message = "series " + r + " is not a usable CT volume: " + error.message;
     return error;
@@ -309,20 +450,49 @@ ApiResult<JobRecord> ReconstructionService::CancelJob(const Caller& caller, cons
   return Audited(caller, "job.cancel", job_id, owned.ok() ? manager_.Cancel(job_id) : owned);
 }
 
-ApiResult<JobResultInfo> ReconstructionService::GetResult(const Caller& caller, const std::string& job_id) {
-  return Audited(caller, "result.read", job_id, GetResultUnaudited(caller, job_id));
+ApiResult<JobResultInfo> ReconstructionService::GetResult(const Caller& caller, const std::string& job_id,
+                                                          int revision) {
+  return Audited(caller, "result.read", job_id, GetResultUnaudited(caller, job_id, revision));
 }
 
-ApiResult<JobResultInfo> ReconstructionService::GetResultUnaudited(const Caller& caller,
-                                                                   const std::string& job_id) {
+ApiResult<JobResultInfo> ReconstructionService::GetResultUnaudited(const Caller& caller, const std::string& job_id,
+                                                                   int revision) {
   FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, OwnedJob(caller, job_id));
+  if (revision < 0) return MakeApiError(ApiCode::kInvalidArgument, "revision: 0 (the latest) or a revision number");
+  FRACRECON_API_ASSIGN_OR_RETURN(fs::path dir, artifacts_.ResultDirectory(job_id));
+  FRACRECON_API_ASSIGN_OR_RETURN(const int latest, LatestRevision(dir));
+  if (revision > latest) {
+    return MakeApiError(ApiCode::kNotFound, "job " + job_id + " has no revision " + std::to_string(revision) +
+                                                " (it has 1.." + std::to_string(latest) + ")");
+  }
+  if (revision == 0) revision = latest;
   FRACRECON_API_ASSIGN_OR_RETURN(std::vector<ArtifactInfo> artifacts, artifacts_.ListArtifacts(job_id));
-  JobResultInfo info{std::move(job), 1, std::move(artifacts), ""};
-  for (const ArtifactInfo& a : info.artifacts) {
-    if (a.path == "result.json") {
-      FRACRECON_API_ASSIGN_OR_RETURN(auto reader, artifacts_.OpenArtifact(job_id, a.path));
-      FRACRECON_API_ASSIGN_OR_RETURN(info.result_json, reader->Read(0, reader->size()));
+  // The latest revision is the top of the result directory (with every
+  // revision's copy under revisions/); an earlier one is its own folder.
+  const std::string kept = std::string(kRevisionsDir) + "/" + std::to_string(revision) + "/";
+  if (revision != latest) {
+    std::erase_if(artifacts, [&](const ArtifactInfo& a) { return a.path.rfind(kept, 0) != 0; });
+  }
+  // Of the latest, revisions/<latest>/result.json is written whole before the
+  // top is replaced: read that one where it exists.
+  std::string result_path;
+  for (const std::string& candidate : {kept + "result.json", std::string(revision == latest ? "result.json" : "")}) {
+    if (candidate.empty() || !result_path.empty()) continue;
+    for (const ArtifactInfo& a : artifacts) {
+      if (a.path == candidate) result_path = candidate;
     }
+  }
+  JobResultInfo info{.job = std::move(job),
+                     .revision = revision,
+                     .latest_revision = latest,
+                     .artifacts = std::move(artifacts),
+                     .result_json = ""};
+  if (!result_path.empty()) {
+    FRACRECON_API_ASSIGN_OR_RETURN(auto reader, artifacts_.OpenArtifact(job_id, result_path));
+    FRACRECON_API_ASSIGN_OR_RETURN(info.result_json, reader->Read(0, reader->size()));
+  } else if (revision != latest) {
+    return MakeApiError(ApiCode::kDataLoss, "job " + job_id + ": revision " + std::to_string(revision) +
+                                                " has no result.json");
   }
   return info;
 }
@@ -346,6 +516,13 @@ ApiStatus ReconstructionService::DeleteJob(const Caller& caller, const std::stri
 
 ApiStatus ReconstructionService::DeleteJobUnaudited(const Caller& caller, const std::string& job_id) {
   FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, OwnedJob(caller, job_id));
+  {
+    std::lock_guard lock(adjusting_mutex_);
+    if (adjusting_.count(job_id) != 0) {
+      return MakeApiError(ApiCode::kFailedPrecondition,
+                          "job " + job_id + " is being adjusted; delete it when the adjustment has finished");
+    }
+  }
   // A job in a terminal state is done with its record and artifacts even while
   // its slot is still winding down (it only logs after the last write).
   if (job.state == JobState::kQueued || job.state == JobState::kRunning ||
@@ -360,13 +537,114 @@ ApiStatus ReconstructionService::DeleteJobUnaudited(const Caller& caller, const 
   return {};
 }
 
-ApiStatus ReconstructionService::AdjustFragment(const Caller& caller, const std::string& job_id,
-                                                const std::string& fragment_id) {
-  FRACRECON_API_RETURN_IF_ERROR(Audited(caller, "job.adjust", job_id, OwnedJob(caller, job_id)));
-  return MakeApiError(ApiCode::kUnimplemented,
-                      "AdjustFragment(" + fragment_id +
-                          "): a user's pose and the re-solve from global alignment (solve::SolveGlobalOnly) "
-                          "are not wired into the service yet; re-run the job with other parameters");
+ApiResult<JobResultInfo> ReconstructionService::AdjustFragment(const Caller& caller,
+                                                               const AdjustFragmentInput& input,
+                                                               const Progress& progress) {
+  auto result = AdjustFragmentUnaudited(caller, input, progress);
+  // Fragment ids are ours (F1, F2, ...) once validated: safe to record.
+  Audit(caller, "result.adjust", input.job_id, result.ok() ? ApiStatus() : ApiStatus(result.error()),
+        IsFragmentId(input.fragment_id) ? input.fragment_id : "");
+  return result;
+}
+
+ApiResult<JobResultInfo> ReconstructionService::AdjustFragmentUnaudited(const Caller& caller,
+                                                                        const AdjustFragmentInput& input,
+                                                                        const Progress& progress) {
+  const std::string& job_id = input.job_id;
+  FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, OwnedJob(caller, job_id));
+  FRACRECON_API_ASSIGN_OR_RETURN(RigidTransform pose, ValidateAdjustment(input));
+  if (job.state != JobState::kSucceeded) {
+    return MakeApiError(ApiCode::kFailedPrecondition, "job " + job_id + " is " + std::string(JobStateName(job.state)) +
+                                                          "; a fragment can be adjusted once the job has succeeded");
+  }
+  {
+    std::lock_guard lock(adjusting_mutex_);
+    if (!adjusting_.insert(job_id).second) {
+      return MakeApiError(ApiCode::kAborted,
+                          "job " + job_id + ": another adjustment is in progress; retry when it has finished");
+    }
+  }
+  struct Release {
+    ReconstructionService& service;
+    const std::string& id;
+    ~Release() {
+      std::lock_guard lock(service.adjusting_mutex_);
+      service.adjusting_.erase(id);
+    }
+  } release{*this, job_id};
+
+  FRACRECON_API_ASSIGN_OR_RETURN(fs::path dir, artifacts_.ResultDirectory(job_id));
+  FRACRECON_API_ASSIGN_OR_RETURN(const int latest, LatestRevision(dir));
+  const fs::path revisions = dir / kRevisionsDir;
+  std::error_code ec;
+  const fs::path latest_dir = revisions / std::to_string(latest);
+  const fs::path source = latest > 1 && fs::exists(latest_dir / "solve.json", ec) ? latest_dir : dir;
+
+  // The job's options as its steps used them (server/core/stages.cc): the
+  // solver's defaults, the job's seed and mirroring.
+  pipeline::ReconstructOptions options;
+  options.engine_version = "fracrecond";
+  pipeline::CaseState state;
+  auto engine = [&](const Status& status, std::string_view what) -> ApiStatus {
+    if (status.ok()) return {};
+    ApiError error = WithoutPaths(FromEngine(status.error()), dir);
+    if (!what.empty()) {
+      // A succeeded job whose artifacts are missing or unreadable cannot be adjusted.
+      if (error.code == ApiCode::kNotFound || error.code == ApiCode::kInvalidArgument) {
+        error.code = ApiCode::kFailedPrecondition;
+      }
+      error.message = "job " + job_id + ": " + std::string(what) + ": " + error.message;
+    }
+    return error;
+  };
+  constexpr std::string_view kReading = "its artifacts cannot be read for an adjustment";
+  FRACRECON_API_RETURN_IF_ERROR(engine(pipeline::LoadSegmentArtifacts(dir, state), kReading));
+  FRACRECON_API_RETURN_IF_ERROR(engine(pipeline::LoadClassifyArtifacts(dir, state), kReading));
+  FRACRECON_API_RETURN_IF_ERROR(engine(pipeline::LoadSolveArtifacts(source, options, state), kReading));
+  FRACRECON_API_RETURN_IF_ERROR(engine(pipeline::LoadAnalyzeArtifacts(source, state), kReading));
+
+  if (latest == 1) FRACRECON_API_RETURN_IF_ERROR(ArchiveFirstRevision(dir));
+  const int revision = latest + 1;
+  const fs::path staging = revisions / (std::to_string(revision) + "-staging");
+  fs::remove_all(staging, ec);
+  const auto computed = [&]() -> ApiStatus {
+    FRACRECON_API_RETURN_IF_ERROR(engine(
+        pipeline::RunAdjustStage(options, {.fragment_id = input.fragment_id, .pose = pose, .fix_pose = input.fix_pose},
+                                 state, staging, progress.Sub(0.0, 0.8)),
+        ""));
+    if (progress.cancelled()) return MakeApiError(ApiCode::kCancelled, "adjustment cancelled by the client");
+    FRACRECON_API_RETURN_IF_ERROR(
+        engine(pipeline::RunAnalyzeStage(options, state, staging, progress.Sub(0.8, 1.0)), ""));
+    nlohmann::json transform = nlohmann::json::array();
+    for (int r = 0; r < 4; ++r) {
+      transform.push_back(nlohmann::json::array());
+      for (int c = 0; c < 4; ++c) transform.back().push_back(input.transform[static_cast<size_t>(4 * r + c)]);
+    }
+    const nlohmann::json record{{"schema", "fracrecon.adjust/v1"}, {"revision", revision},
+                                {"based_on", latest},            {"fragment_id", input.fragment_id},
+                                {"transform", transform},        {"fix_pose", input.fix_pose},
+                                {"time_ms", NowMs()}};
+    return WriteFileAtomically(staging / "adjust.json", record.dump(2) + "\n");
+  }();
+  if (!computed.ok()) {
+    fs::remove_all(staging, ec);
+    return computed.error();
+  }
+  // Commit: the revision's folder, then the top of the result directory, then
+  // revision.json (a crash before that leaves the previous revision latest).
+  const fs::path target = revisions / std::to_string(revision);
+  fs::remove_all(target, ec);  // left by a crash before an earlier commit
+  fs::rename(staging, target, ec);
+  if (ec) return MakeApiError(ApiCode::kInternal, "adjust: cannot keep revision " + std::to_string(revision));
+  FRACRECON_API_RETURN_IF_ERROR(Publish(target, dir));
+  FRACRECON_API_RETURN_IF_ERROR(WriteFileAtomically(
+      dir / kRevisionFile,
+      nlohmann::json{{"schema", "fracrecon.revision/v1"}, {"revision", revision}}.dump() + "\n"));
+  FRACRECON_API_RETURN_IF_ERROR(artifacts_.RecordStageArtifacts(job_id, "adjust"));
+  spdlog::info("job_id={} stage=adjust revision {}: {} {} (global alignment error {:.3f} mm)", job_id, revision,
+               input.fragment_id, input.fix_pose ? "fixed" : "as initial pose",
+               state.result ? state.result->global_alignment_error_mm : 0.0);
+  return GetResultUnaudited(caller, job_id, 0);
 }
 
 ApiResult<SeriesRecord> ReconstructionService::ImportReceived(const Caller& caller, const std::string& job_id,

@@ -7,10 +7,12 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "engine/core/progress.h"
 #include "server/core/api_error.h"
 #include "server/core/artifact_store.h"
 #include "server/core/audit_log.h"
@@ -72,9 +74,18 @@ class UploadSession {
 
 struct JobResultInfo {
   JobRecord job = {};
-  int revision = 1;
+  int revision = 1;         // the revision answered
+  int latest_revision = 1;  // 1 = the pipeline's result; each AdjustFragment adds one
   std::vector<ArtifactInfo> artifacts = {};
-  std::string result_json = {};  // result.json when present (analyze stage), else empty
+  std::string result_json = {};  // the revision's result.json when present (analyze stage), else empty
+};
+
+// A user's pose for one fragment (AdjustFragment).
+struct AdjustFragmentInput {
+  std::string job_id = {};
+  std::string fragment_id = {};
+  std::vector<double> transform = {};  // row-major 4x4, 16 values, rigid; fractured -> reduced
+  bool fix_pose = false;               // keep exactly at `transform`, else start global alignment from it
 };
 
 // Every operation takes the authenticated caller: a job belongs to the caller
@@ -98,11 +109,17 @@ class ReconstructionService {
   // Lists the caller's jobs (an admin's: every owner's).
   ApiResult<ListPage> ListJobs(const Caller& caller, ListQuery query);
   ApiResult<JobRecord> CancelJob(const Caller& caller, const std::string& job_id);
-  ApiResult<JobResultInfo> GetResult(const Caller& caller, const std::string& job_id);
+  // revision 0 = the latest; kNotFound for a revision the job does not have.
+  ApiResult<JobResultInfo> GetResult(const Caller& caller, const std::string& job_id, int revision = 0);
   ApiResult<std::unique_ptr<ArtifactReader>> OpenArtifact(const Caller& caller, const std::string& job_id,
                                                           const std::string& path);
   ApiStatus DeleteJob(const Caller& caller, const std::string& job_id);
-  ApiStatus AdjustFragment(const Caller& caller, const std::string& job_id, const std::string& fragment_id);
+  // Re-solves a succeeded job from global alignment with one fragment at the
+  // caller's pose and analyzes again, as a new result revision (runs on the
+  // calling thread; `progress` may cancel it). Answers the new revision.
+  // docs/decisions/0026-service-adjust-fragment.md.
+  ApiResult<JobResultInfo> AdjustFragment(const Caller& caller, const AdjustFragmentInput& input,
+                                          const Progress& progress = {});
   // Series received over DICOM C-STORE (any authenticated caller: a PACS push
   // has no owner); kFailedPrecondition when the receiver is not configured.
   ApiResult<std::vector<ReceivedSeries>> ListReceivedSeries(const Caller& caller, bool complete_only);
@@ -133,7 +150,9 @@ class ReconstructionService {
   ApiResult<SeriesRecord> CommitSeriesUnaudited(const Caller& caller, const std::string& job_id,
                                                 SeriesRole role);
   ApiResult<JobRecord> StartJobUnaudited(const Caller& caller, const std::string& job_id);
-  ApiResult<JobResultInfo> GetResultUnaudited(const Caller& caller, const std::string& job_id);
+  ApiResult<JobResultInfo> GetResultUnaudited(const Caller& caller, const std::string& job_id, int revision);
+  ApiResult<JobResultInfo> AdjustFragmentUnaudited(const Caller& caller, const AdjustFragmentInput& input,
+                                                   const Progress& progress);
   ApiStatus DeleteJobUnaudited(const Caller& caller, const std::string& job_id);
   // Copies a complete received series into the job as `role` (verified like an
   // upload) and commits it.
@@ -154,6 +173,9 @@ class ReconstructionService {
   Metrics& metrics_;
   AuditLog* audit_;
   ReceivedSeriesStore* received_;
+  // Jobs with an AdjustFragment in progress (one at a time per job; not deletable meanwhile).
+  std::mutex adjusting_mutex_;
+  std::set<std::string> adjusting_;
 };
 
 // Job ids: "j-" + 24 random hex digits (std::random_device).

@@ -12,26 +12,12 @@
 #include <dcmtk/dcmnet/scp.h>
 #include <spdlog/spdlog.h>
 
+#include "server/dicom/instance_ingest.h"
+
 namespace fracrecon::server {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::shared_ptr<spdlog::logger> Log() {
-  static const std::shared_ptr<spdlog::logger> logger = [] {
-    auto existing = spdlog::get("dicom");
-    return existing ? existing : spdlog::default_logger()->clone("dicom");
-  }();
-  return logger;
-}
-
-std::string RandomHex(int digits) {
-  std::random_device device;
-  static constexpr char kHex[] = "0123456789abcdef";
-  std::string out;
-  for (int i = 0; i < digits; ++i) out.push_back(kHex[device() & 0xF]);
-  return out;
-}
 
 class StoreScp final : public DcmSCP {
  public:
@@ -60,7 +46,7 @@ class StoreScp final : public DcmSCP {
     for (const std::string& allowed : options_.allowed_calling_ae_titles) {
       if (OFString(allowed.c_str()) == calling) return OFTrue;
     }
-    Log()->warn("association from calling AE '{}' refused: not on the allow-list", calling.c_str());
+    DicomLog()->warn("association from calling AE '{}' refused: not on the allow-list", calling.c_str());
     return OFFalse;
   }
 
@@ -76,7 +62,7 @@ class StoreScp final : public DcmSCP {
     dataset.findAndGetOFString(DCM_SeriesInstanceUID, series);
     dataset.findAndGetOFString(DCM_SOPInstanceUID, sop);
     if (!IsDicomUid(study.c_str()) || !IsDicomUid(series.c_str()) || !IsDicomUid(sop.c_str())) {
-      Log()->warn("instance refused: missing or malformed Study/Series/SOP Instance UID");
+      DicomLog()->warn("instance refused: missing or malformed Study/Series/SOP Instance UID");
       return STATUS_STORE_Error_DataSetDoesNotMatchSOPClass;
     }
     const fs::path temp = store_.incoming_directory() / (RandomHex(16) + ".part");
@@ -85,14 +71,14 @@ class StoreScp final : public DcmSCP {
     if (saved.bad()) {
       std::error_code ec;
       fs::remove(temp, ec);
-      Log()->error("series {}: cannot write an instance: {}", series.c_str(), saved.text());
+      DicomLog()->error("series {}: cannot write an instance: {}", series.c_str(), saved.text());
       return STATUS_STORE_Refused_OutOfResources;
     }
     const ApiStatus adopted = store_.Adopt(temp, study.c_str(), series.c_str(), sop.c_str());
     if (!adopted.ok()) {
       std::error_code ec;
       fs::remove(temp, ec);
-      Log()->error("series {}: {}", series.c_str(), adopted.error().message);
+      DicomLog()->error("series {}: {}", series.c_str(), adopted.error().message);
       return STATUS_STORE_Refused_OutOfResources;
     }
     return STATUS_Success;
@@ -158,9 +144,8 @@ ApiResult<std::unique_ptr<DicomReceiver>> DicomReceiver::Start(ReceivedSeriesSto
   syntaxes.push_back(UID_BigEndianExplicitTransferSyntax);
   // CT only: the pipeline reconstructs from CT; other modalities are refused at
   // association time (abstract syntax not supported), which a PACS reports clearly.
-  for (const char* sop_class :
-       {UID_CTImageStorage, UID_EnhancedCTImageStorage, UID_LegacyConvertedEnhancedCTImageStorage}) {
-    if (scp.addPresentationContext(sop_class, syntaxes).bad()) {
+  for (const std::string& sop_class : AcceptedStorageSopClasses()) {
+    if (scp.addPresentationContext(sop_class.c_str(), syntaxes).bad()) {
       return MakeApiError(ApiCode::kInternal, "DICOM: cannot configure presentation contexts");
     }
   }
@@ -178,14 +163,14 @@ ApiResult<std::unique_ptr<DicomReceiver>> DicomReceiver::Start(ReceivedSeriesSto
       if (result.bad() && result != NET_EC_StopAfterConnectionTimeout &&
           result != NET_EC_StopAfterAssociation) {
         // acceptAssociations() has dropped the network: listen again.
-        Log()->error("DICOM receiver: {}; listening again", result.text());
+        DicomLog()->error("DICOM receiver: {}; listening again", result.text());
         std::this_thread::sleep_for(std::chrono::milliseconds(500));
         const OFCondition reopened = impl.scp->openListenPort();
-        if (reopened.bad()) Log()->error("DICOM receiver: {}", reopened.text());
+        if (reopened.bad()) DicomLog()->error("DICOM receiver: {}", reopened.text());
       }
     }
   });
-  Log()->info("DICOM C-STORE SCP listening: AE {} port {}", options.ae_title, options.port);
+  DicomLog()->info("DICOM C-STORE SCP listening: AE {} port {}", options.ae_title, options.port);
   return receiver;
 }
 

@@ -379,7 +379,8 @@ TEST_F(ServerGrpcTest, FullJobReconstructsAPhantomCaseAsTheLocalPipelineDoes) {
     EXPECT_EQ(chunks->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   }
 
-  // List with a state filter; AdjustFragment says why it is unavailable.
+  // List with a state filter; AdjustFragment without a pose names the field
+  // (server_adjust_test covers adjustments).
   v1::ListJobsRequest list;
   list.add_states(v1::JOB_STATE_SUCCEEDED);
   v1::ListJobsResponse listed;
@@ -390,9 +391,9 @@ TEST_F(ServerGrpcTest, FullJobReconstructsAPhantomCaseAsTheLocalPipelineDoes) {
   adjust.set_job_id(job.job_id());
   adjust.set_fragment_id("F2");
   v1::JobResult adjusted;
-  const grpc::Status unimplemented = stub_->AdjustFragment(Context().get(), adjust, &adjusted);
-  EXPECT_EQ(unimplemented.error_code(), grpc::StatusCode::UNIMPLEMENTED);
-  EXPECT_NE(unimplemented.error_message().find("solve"), std::string::npos);
+  const grpc::Status no_pose = stub_->AdjustFragment(Context().get(), adjust, &adjusted);
+  EXPECT_EQ(no_pose.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(no_pose.error_message().find("transform"), std::string::npos) << no_pose.error_message();
 
   // Delete removes the job and its files.
   v1::DeleteJobRequest del;
