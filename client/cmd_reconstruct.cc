@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <fstream>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -10,6 +11,7 @@
 #include <mutex>
 #include <string>
 
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include "client/commands.h"
@@ -29,6 +31,7 @@ struct ReconstructArgs {
   bool no_mirror = false;
   bool reuse_artifacts = false;
   bool no_curvature_acceleration = false;
+  std::string initial_poses;  // JSON file, fracrecon.poses/v1
   double sensitivity = segment::SegmentOptions{}.sensitivity;
 };
 
@@ -83,6 +86,44 @@ void PrintSummary(const io::ReconstructionResult& r, const pipeline::CaseState& 
   std::printf("wrote %s/result.json and %s/report.html\n", out.c_str(), out.c_str());
 }
 
+// Reads a manual-poses file:
+//   {"schema": "fracrecon.poses/v1",
+//    "fragments": [{"id": "F3", "transform": [[4 x 4, fractured -> reduced]], "fixed": false}, ...]}
+Result<std::map<std::string, pipeline::ReconstructOptions::InitialPose>> ReadInitialPoses(const std::string& path) {
+  const auto fail = [&path](const std::string& what) {
+    return Error{.code = ErrorCode::kFormat, .message = path + ": " + what};
+  };
+  std::ifstream in(path);
+  if (!in) return Error{.code = ErrorCode::kNotFound, .message = path + ": cannot open the poses file"};
+  const nlohmann::json doc = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (doc.is_discarded()) return fail("not valid JSON");
+  if (doc.value("schema", "") != "fracrecon.poses/v1") return fail("schema is not \"fracrecon.poses/v1\"");
+  if (!doc.contains("fragments") || !doc["fragments"].is_array()) return fail("no \"fragments\" array");
+  std::map<std::string, pipeline::ReconstructOptions::InitialPose> poses;
+  for (const auto& f : doc["fragments"]) {
+    const std::string id = f.is_object() ? f.value("id", "") : "";
+    if (id.empty()) return fail("a fragment without an \"id\"");
+    const auto& rows = f.contains("transform") ? f["transform"] : nlohmann::json();
+    Eigen::Matrix4d m;
+    bool shape_ok = rows.is_array() && rows.size() == 4;
+    for (int r = 0; shape_ok && r < 4; ++r) {
+      shape_ok = rows[r].is_array() && rows[r].size() == 4;
+      for (int c = 0; shape_ok && c < 4; ++c) {
+        shape_ok = rows[r][c].is_number();
+        if (shape_ok) m(r, c) = rows[r][c].get<double>();
+      }
+    }
+    if (!shape_ok) return fail(id + ": \"transform\" is not a 4 x 4 array of numbers");
+    auto pose = RigidTransform::FromMatrix4(m);
+    if (!pose.ok()) return fail(id + ": \"transform\" " + pose.error().message);
+    if (!poses.emplace(id, pipeline::ReconstructOptions::InitialPose{.pose = *pose, .fix_pose = f.value("fixed", false)})
+             .second) {
+      return fail(id + " is given twice");
+    }
+  }
+  return poses;
+}
+
 // Solve and analysis again on the segment and classify artifacts an earlier
 // run left in `out_dir` (to try other solver settings without segmenting
 // again). The series are still read: a missing or changed input fails here.
@@ -113,6 +154,14 @@ int RunReconstruct(const ReconstructArgs& args) {
   options.seed = args.seed;
   options.base_fragment = args.base;
   options.engine_version = std::string("fracrecon ") + FRACRECON_VERSION;
+  if (!args.initial_poses.empty()) {
+    auto poses = ReadInitialPoses(args.initial_poses);
+    if (!poses.ok()) {
+      std::cerr << "fracrecon reconstruct: --initial-poses " << poses.error().ToString() << "\n";
+      return 2;
+    }
+    options.initial_poses = std::move(poses).value();
+  }
   if (args.no_curvature_acceleration) {
     // The paper's baseline: one curvature bin (uniform sampling) and every
     // template/fragment pair compared (no curvature gate).
@@ -151,6 +200,9 @@ void AddReconstructCommand(CLI::App& app, CommandContext& context) {
                 "the intact scan already has the fractured side's shape (do not mirror it)");
   cmd->add_flag("--reuse-artifacts", args->reuse_artifacts,
                 "reuse the segment and classify artifacts of an earlier run in --out; run solve and analysis only");
+  cmd->add_option("--initial-poses", args->initial_poses,
+                  "JSON file of manual poses per fragment (schema fracrecon.poses/v1: id, 4x4 transform fractured "
+                  "-> reduced, fixed): tried before the search, or kept as is when fixed");
   cmd->add_flag("--no-curvature-acceleration", args->no_curvature_acceleration,
                 "solver without the curvature-histogram biased sampling and pair gate (for timing comparisons)");
   cmd->add_option("--sensitivity", args->sensitivity, "segmentation: how readily uncertain voxels join bone, (0, 1]")
