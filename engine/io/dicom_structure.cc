@@ -296,7 +296,10 @@ StructureCheck Walk(In& in, Encoding encoding, bool strict) {
     const uint64_t value_end = length == kUndefined ? kNoEnd : in.pos() + length;
     if (value_end != kNoEnd && (value_end > in.size() || (frame.end != kNoEnd && value_end > frame.end))) {
       if (malformed()) continue;
-      if (strict) {
+      // Pixel data is read only after its length is checked against Rows x
+      // Columns and the file (dicom_slice.cc), which names the file as
+      // truncated; the other long values are what DCMTK loads lazily.
+      if (strict && !pixel_data) {
         return {false, "element (" + Hex4(group) + "," + Hex4(element) + ") at byte " + std::to_string(at) +
                            " declares " + std::to_string(length) + " bytes, past the end of its data"};
       }
@@ -360,7 +363,8 @@ StructureCheck CheckDicomStructure(const fs::path& file) {
   if (!in.good()) return {};
   const Start start = FindStart(in);
   if (start.known && start.deflated) return CheckDeflated(file, start.offset);
-  // Fast path: few item tags anywhere, so DCMTK cannot nest deeply.
+  // Item tags anywhere: a file without meta information is refused only when
+  // it could nest deeply (DCMTK reads the rest itself).
   {
     std::ifstream raw(file, std::ios::binary);
     ItemTagCounter counter;
@@ -369,11 +373,17 @@ StructureCheck CheckDicomStructure(const fs::path& file) {
       raw.read(reinterpret_cast<char*>(chunk.data()), static_cast<std::streamsize>(chunk.size()));
       counter.Feed(chunk.data(), static_cast<size_t>(raw.gcount()));
     }
-    if (counter.count() <= kMaxSequenceDepth) return {};
+    if (!start.known) {
+      if (counter.count() <= kMaxSequenceDepth) return {};
+      return {false, "malformed file meta information (group 0002)"};
+    }
   }
-  if (!start.known) return {false, "malformed file meta information (group 0002)"};
   if (!in.Seek(start.offset)) return {};
-  return Walk(in, start.encoding, false);
+  // Every file is walked, strictly: DCMTK leaves a long value on disk and
+  // allocates its declared length when it is read, so one element declaring
+  // more bytes than the file holds (a 1 KiB file with a 4 GiB DS value, found
+  // by fuzz_dicom_series) would allocate gigabytes before failing.
+  return Walk(in, start.encoding, true);
 }
 
 }  // namespace fracrecon::io::internal

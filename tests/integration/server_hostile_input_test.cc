@@ -279,7 +279,9 @@ std::vector<Case> Corpus(const fs::path& dir) {
     corpus.push_back({"truncated_pixels",
                       with(2, valid[2].bytes.substr(0, valid[2].bytes.size() - 100)),
                       SliceName(2),
-                      {"truncated"}});
+                      // Refused by the structure check (PixelData's declared
+                      // length runs past the end) or by the pixel reader.
+                      {"truncated", "past the end"}});
   }
   // A problem of the whole series: the message names the modality, not a file.
   corpus.push_back({"wrong_modality",
