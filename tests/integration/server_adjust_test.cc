@@ -31,6 +31,7 @@
 #include "server/core/sha256.h"
 #include "server/core/sqlite_job_store.h"
 #include "server/core/stages.h"
+#include "tests/integration/server_grpc_upload.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
@@ -99,23 +100,7 @@ class ServerAdjustTest : public ::testing::Test {
     std::vector<fs::path> files;
     for (const auto& e : fs::directory_iterator(dir)) files.push_back(e.path());
     std::sort(files.begin(), files.end());
-    v1::UploadSeriesResponse response;
-    auto context = Context();
-    auto writer = stub_->UploadSeries(context.get(), &response);
-    for (const fs::path& file : files) {
-      const std::string data = ReadFile(file);
-      v1::UploadSeriesRequest request;
-      request.set_job_id(job_id);
-      request.set_role(role);
-      request.set_file_name(file.filename().string());
-      request.set_data(data);
-      request.set_finish_file(true);
-      request.set_sha256(Sha256Hex(data));
-      ASSERT_TRUE(writer->Write(request));
-    }
-    writer->WritesDone();
-    const grpc::Status status = writer->Finish();
-    ASSERT_TRUE(status.ok()) << status.error_message();
+    ASSERT_NO_FATAL_FAILURE(fracrecon::testing::UploadWholeFiles(*stub_, job_id, role, files));
     v1::CommitSeriesRequest commit;
     commit.set_job_id(job_id);
     commit.set_role(role);

@@ -32,6 +32,7 @@
 #include "fracrecon/v1/reconstruction.grpc.pb.h"
 #include "server/core/sha256.h"
 #include "tests/integration/server_process.h"
+#include "tests/integration/server_grpc_upload.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
@@ -121,26 +122,6 @@ std::unique_ptr<grpc::ClientContext> Context(std::chrono::seconds timeout = 60s)
   return context;
 }
 
-void Upload(v1::Reconstruction::Stub& stub, const std::string& job_id, v1::SeriesRole role,
-            const std::vector<fs::path>& files) {
-  v1::UploadSeriesResponse response;
-  auto context = Context();
-  auto writer = stub.UploadSeries(context.get(), &response);
-  for (const fs::path& f : files) {
-    const std::string data = ReadFile(f);
-    v1::UploadSeriesRequest request;
-    request.set_job_id(job_id);
-    request.set_role(role);
-    request.set_file_name(f.filename().string());
-    request.set_data(data);
-    request.set_finish_file(true);
-    request.set_sha256(Sha256Hex(data));
-    ASSERT_TRUE(writer->Write(request));
-  }
-  writer->WritesDone();
-  const grpc::Status status = writer->Finish();
-  ASSERT_TRUE(status.ok()) << status.error_message();
-}
 
 // Starts the job and watches it to its end: the last event.
 v1::JobEvent RunJob(v1::Reconstruction::Stub& stub, const std::string& job_id) {
@@ -197,9 +178,9 @@ TEST(ServerPhi, MarkedPatientNameAndIdAppearInNoLogMetricRecordOrResult) {
   ASSERT_TRUE(stub->CreateJob(Context().get(), create, &job).ok());
   std::vector<std::string> job_ids = {job.job_id()};
   ASSERT_NO_FATAL_FAILURE(
-      Upload(*stub, job.job_id(), v1::SERIES_ROLE_FRACTURED, SortedFiles(case_dir / "fractured")));
+      fracrecon::testing::UploadWholeFiles(*stub, job.job_id(), v1::SERIES_ROLE_FRACTURED, SortedFiles(case_dir / "fractured")));
   ASSERT_NO_FATAL_FAILURE(
-      Upload(*stub, job.job_id(), v1::SERIES_ROLE_INTACT, SortedFiles(case_dir / "intact")));
+      fracrecon::testing::UploadWholeFiles(*stub, job.job_id(), v1::SERIES_ROLE_INTACT, SortedFiles(case_dir / "intact")));
   for (v1::SeriesRole role : {v1::SERIES_ROLE_FRACTURED, v1::SERIES_ROLE_INTACT}) {
     v1::CommitSeriesRequest commit;
     commit.set_job_id(job.job_id());
