@@ -14,6 +14,7 @@
 #include "server/api/rest_server.h"
 #include "server/core/audit_log.h"
 #include "server/core/job_manager.h"
+#include "server/core/json_log.h"
 #include "server/core/local_artifact_store.h"
 #include "server/core/reconstruction_service.h"
 #include "server/core/server_config.h"
@@ -109,6 +110,8 @@ int main(int argc, char** argv) {
   bool& no_auth = config.no_auth;
   std::string& tls_cert = config.tls_cert;
   std::string& tls_key = config.tls_key;
+  std::string& tls_client_ca = config.tls_client_ca;
+  std::string& log_format = config.log_format;
   std::string& audit_path = config.audit_log;
   int& dicom_port = config.dicom_port;
   std::string& dicom_ae_title = config.dicom_ae_title;
@@ -129,6 +132,13 @@ int main(int argc, char** argv) {
   app.add_option("--tls-cert", tls_cert, "PEM certificate chain for gRPC and REST (TLS 1.2+)")
       ->envname("FRACRECON_TLS_CERT");
   app.add_option("--tls-key", tls_key, "PEM private key of --tls-cert")->envname("FRACRECON_TLS_KEY");
+  app.add_option("--tls-client-ca", tls_client_ca,
+                 "PEM CA bundle: clients may authenticate with a certificate it signed instead of a token "
+                 "(mTLS; principal = the certificate's subject CN)")
+      ->envname("FRACRECON_TLS_CLIENT_CA");
+  app.add_option("--log-format", log_format, "text or json (one JSON object per line)")
+      ->check(CLI::IsMember({"text", "json"}))
+      ->envname("FRACRECON_LOG_FORMAT");
   app.add_option("--audit-log", audit_path, "append-only audit log (default DATA_DIR/audit.log)")
       ->envname("FRACRECON_AUDIT_LOG");
   app.add_flag("--allow-plaintext-remote", allow_plaintext_remote,
@@ -168,7 +178,18 @@ int main(int argc, char** argv) {
     return RunTokenCommand(data_dir, command, token_name, token_admin);
   }
 
+  LogFormat format = LogFormat::kText;
+  if (!ParseLogFormat(log_format, format)) {
+    spdlog::error("log format '{}': text or json", log_format);
+    return 2;
+  }
+  ApplyLogFormatEverywhere(format);
+  ConfigureDcmtkLogging(format == LogFormat::kJson);
   const bool tls = !tls_cert.empty() || !tls_key.empty();
+  if (!tls_client_ca.empty() && !tls) {
+    spdlog::error("--tls-client-ca needs --tls-cert and --tls-key (client certificates are a TLS feature)");
+    return 2;
+  }
   if (tls && (tls_cert.empty() || tls_key.empty())) {
     spdlog::error("--tls-cert and --tls-key go together");
     return 2;
@@ -235,6 +256,7 @@ int main(int argc, char** argv) {
                                           .enable_reflection = true,
                                           .tls_cert_file = tls_cert,
                                           .tls_key_file = tls_key,
+                                          .tls_client_ca_file = tls_client_ca,
                                           .tokens = tokens.get()});
   if (!grpc.ok()) {
     spdlog::error("{}", grpc.error().message);
@@ -247,6 +269,7 @@ int main(int argc, char** argv) {
                                                .max_body_bytes = max_file_mib << 20,
                                                .tls_cert_file = tls_cert,
                                                .tls_key_file = tls_key,
+                                               .tls_client_ca_file = tls_client_ca,
                                                .tokens = tokens.get(),
                                                .received = received.get()});
     if (!started.ok()) {
@@ -255,13 +278,17 @@ int main(int argc, char** argv) {
     }
     rest = std::move(started).value();
   }
+  if (!tls_client_ca.empty()) spdlog::info("client certificates signed by {} are accepted (mTLS)", tls_client_ca);
   std::unique_ptr<DicomReceiver> dicom;
   if (dicom_port >= 0) {
     // DICOM has no TLS here and DCMTK listens on every interface: the allow-list
     // of calling AE titles is not authentication; keep the port on the PACS network.
     auto started = DicomReceiver::Start(
         *received,
-        {.ae_title = dicom_ae_title, .port = dicom_port, .allowed_calling_ae_titles = dicom_allow});
+        {.ae_title = dicom_ae_title,
+         .port = dicom_port,
+         .allowed_calling_ae_titles = dicom_allow,
+         .audit = audit->get()});
     if (!started.ok()) {
       spdlog::error("{}", started.error().message);
       return 1;

@@ -11,7 +11,7 @@
 #include <fstream>
 #include <vector>
 
-namespace fracrecon::io::internal {
+namespace fracrecon::io {
 namespace {
 
 namespace fs = std::filesystem;
@@ -386,4 +386,4 @@ StructureCheck CheckDicomStructure(const fs::path& file) {
   return Walk(in, start.encoding, true);
 }
 
-}  // namespace fracrecon::io::internal
+}  // namespace fracrecon::io

@@ -1,4 +1,6 @@
-// Internal to engine/io: a guard run on every file before DCMTK parses it.
+// A guard run on every file before DCMTK parses it: by engine/io's slice
+// reader, and by the service's DICOM receivers (STOW-RS, C-STORE) on each
+// received instance.
 // DCMTK's parser recurses once per nested sequence and item, with no limit, so
 // a few hundred kilobytes of nested undefined-length sequences overflow the
 // stack of any thread that reads them (found by the service's hostile-input
@@ -19,7 +21,7 @@
 #include <filesystem>
 #include <string>
 
-namespace fracrecon::io::internal {
+namespace fracrecon::io {
 
 // Deeper than any real image object (CT uses 1-3 levels; structured reports a
 // dozen); far below what overflows a 1 MiB thread stack in DCMTK.
@@ -36,4 +38,4 @@ struct StructureCheck {
 // may parse it. I/O errors answer ok (DCMTK will report them itself).
 StructureCheck CheckDicomStructure(const std::filesystem::path& file);
 
-}  // namespace fracrecon::io::internal
+}  // namespace fracrecon::io

@@ -4,6 +4,7 @@
 #include <fstream>
 #include <sstream>
 
+#include <grpc/grpc_security_constants.h>
 #include <grpcpp/health_check_service_interface.h>
 #ifdef FRACRECON_HAVE_GRPC_REFLECTION
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
@@ -43,19 +44,23 @@ grpc::Status GrpcReconstructionService::Fail(const ApiError& error, const char* 
 }
 
 ApiResult<Caller> GrpcReconstructionService::Authenticate(grpc::ServerContext* context, const char* api) {
-  Caller anonymous;
-  anonymous.peer = context->peer();
-  if (tokens_ == nullptr) return anonymous;
   const auto& metadata = context->client_metadata();
   const auto it = metadata.find("authorization");
   const std::string_view header =
       it == metadata.end() ? std::string_view() : std::string_view(it->second.data(), it->second.size());
-  auto caller = tokens_->Authenticate(header);
-  if (!caller.ok()) {
-    core_.AuditRefused(anonymous, api);
-    return caller.error();
+  // gRPC sets the peer's x509_common_name only from a client certificate it
+  // verified against --tls-client-ca (an unverifiable one fails the handshake).
+  std::string common_name;
+  if (const auto auth = context->auth_context(); auth != nullptr) {
+    const auto names = auth->FindPropertyValues(GRPC_X509_CN_PROPERTY_NAME);
+    if (names.size() == 1) common_name.assign(names.front().data(), names.front().size());
   }
-  caller->peer = anonymous.peer;
+  auto caller = AuthenticateCaller(tokens_, header, common_name, context->peer());
+  if (!caller.ok()) {
+    Caller refused;
+    refused.peer = context->peer();
+    core_.AuditRefused(refused, api);
+  }
   return caller;
 }
 
@@ -296,10 +301,20 @@ ApiResult<std::unique_ptr<GrpcServer>> GrpcServer::Start(ReconstructionService& 
   if (options.tls_cert_file.empty() != options.tls_key_file.empty()) {
     return MakeApiError(ApiCode::kInvalidArgument, "gRPC TLS: give both a certificate and a key file");
   }
+  if (!options.tls_client_ca_file.empty() && options.tls_cert_file.empty()) {
+    return MakeApiError(ApiCode::kInvalidArgument, "gRPC mTLS: a client CA needs the server's own certificate and key");
+  }
   if (!options.tls_cert_file.empty()) {
     FRACRECON_API_ASSIGN_OR_RETURN(std::string cert, ReadPem(options.tls_cert_file));
     FRACRECON_API_ASSIGN_OR_RETURN(std::string key, ReadPem(options.tls_key_file));
-    grpc::SslServerCredentialsOptions ssl;
+    // With a client CA, a client may present a certificate instead of a bearer
+    // token (mTLS); one that does not verify against the CA ends the handshake.
+    grpc::SslServerCredentialsOptions ssl(options.tls_client_ca_file.empty()
+                                              ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                                              : GRPC_SSL_REQUEST_CLIENT_CERTIFICATE_AND_VERIFY);
+    if (!options.tls_client_ca_file.empty()) {
+      FRACRECON_API_ASSIGN_OR_RETURN(ssl.pem_root_certs, ReadPem(options.tls_client_ca_file));
+    }
     ssl.pem_key_cert_pairs.push_back({std::move(key), std::move(cert)});
     credentials = grpc::SslServerCredentials(ssl);
   } else {

@@ -42,7 +42,8 @@ class GrpcReconstructionService final : public v1::Reconstruction::Service {
 
  private:
   grpc::Status Fail(const ApiError& error, const char* api);
-  // The caller from the "authorization" metadata ("Bearer <token>").
+  // The caller from the "authorization" metadata ("Bearer <token>") or a
+  // verified client certificate (AuthenticateCaller).
   ApiResult<Caller> Authenticate(grpc::ServerContext* context, const char* api);
   ReconstructionService& core_;
   TokenStore* tokens_;
@@ -54,6 +55,9 @@ struct GrpcServerOptions {
   // PEM files; both empty = plaintext (main allows that on loopback only).
   std::string tls_cert_file = {};  // certificate chain
   std::string tls_key_file = {};
+  // PEM CA bundle: clients may authenticate with a certificate it signed (mTLS),
+  // as principal = the certificate's subject CN. Empty = tokens only.
+  std::string tls_client_ca_file = {};
   TokenStore* tokens = nullptr;  // nullptr = no authentication (main: --no-auth, loopback only)
 };
 

@@ -165,7 +165,9 @@ ApiResult<IngestAnswer> StoreInstancesStowRs(ReceivedSeriesStore* store, Metrics
   const int status = failed.empty() ? 200 : referenced.empty() ? 409 : 202;
   return IngestAnswer{.http_status = status,
                       .content_type = "application/dicom+json",
-                      .body = response.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)};
+                      .body = response.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace),
+                      .stored = static_cast<int>(referenced.size()),
+                      .refused = static_cast<int>(failed.size())};
 }
 
 }  // namespace fracrecon::server

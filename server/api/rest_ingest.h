@@ -28,6 +28,8 @@ struct IngestAnswer {
   int http_status = 200;
   std::string content_type = "application/json";
   std::string body = {};
+  int stored = 0;   // STOW-RS: instances stored durably ...
+  int refused = 0;  // ... and refused (for the audit log)
 };
 
 ApiResult<IngestAnswer> UploadMultipartFiles(ReconstructionService& core, const Caller& caller,

@@ -10,6 +10,8 @@
 #include <spdlog/spdlog.h>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/ssl.hpp>
+#include <openssl/ssl.h>
+#include <openssl/x509.h>
 #include <boost/asio/write.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -106,6 +108,23 @@ ApiResult<SeriesRole> Role(const std::string& name) {
   return *role;
 }
 
+// The subject CN of the client certificate OpenSSL verified against the
+// client CA in this handshake; "" when none was presented (or no CA is set:
+// then none is requested) or it has no CN.
+std::string VerifiedClientName(SSL* ssl) {
+  X509* certificate = SSL_get1_peer_certificate(ssl);
+  if (certificate == nullptr) return "";
+  std::string name;
+  if (SSL_get_verify_result(ssl) == X509_V_OK) {
+    char text[256] = {};
+    const int length = X509_NAME_get_text_by_NID(X509_get_subject_name(certificate), NID_commonName, text,
+                                                 static_cast<int>(sizeof text));
+    if (length > 0 && length < static_cast<int>(sizeof text)) name.assign(text, static_cast<size_t>(length));
+  }
+  X509_free(certificate);
+  return name;
+}
+
 }  // namespace
 
 struct RestServer::Impl {
@@ -150,21 +169,21 @@ struct RestServer::Impl {
       const tcp::endpoint remote = socket.remote_endpoint(ec);
       if (!ec) peer = remote.address().to_string() + ":" + std::to_string(remote.port());
       connections[fd] = std::thread([this, s = std::move(socket), fd, peer]() mutable {
-        if (tls) {
-          asio::ssl::stream<tcp::socket&> stream(s, *tls);
-          boost::system::error_code handshake_error;
-          stream.handshake(asio::ssl::stream_base::server, handshake_error);
-          if (!handshake_error) {
-            Serve(stream, peer);
-            stream.shutdown(handshake_error);  // close_notify; errors from a vanished client do not matter
+        // An exception escaping a handler must end this connection, not the process.
+        try {
+          if (tls) {
+            asio::ssl::stream<tcp::socket&> stream(s, *tls);
+            boost::system::error_code handshake_error;
+            stream.handshake(asio::ssl::stream_base::server, handshake_error);
+            if (!handshake_error) {
+              Serve(stream, peer, VerifiedClientName(stream.native_handle()));
+              stream.shutdown(handshake_error);  // close_notify; errors from a vanished client do not matter
+            }
+          } else {
+            Serve(s, peer, "");
           }
-        } else {
-          // An exception escaping a handler must end this connection, not the process.
-          try {
-            Serve(s, peer);
-          } catch (const std::exception& e) {
-            spdlog::error("REST connection from {} ended by an exception: {}", peer, e.what());
-          }
+        } catch (const std::exception& e) {
+          spdlog::error("REST connection from {} ended by an exception: {}", peer, e.what());
         }
         boost::system::error_code ignored;
         s.shutdown(tcp::socket::shutdown_both, ignored);
@@ -174,8 +193,9 @@ struct RestServer::Impl {
     }
   }
 
+  // `client_name`: the subject CN of a client certificate TLS verified ("" = none).
   template <typename Stream>
-  void Serve(Stream& socket, const std::string& peer) {
+  void Serve(Stream& socket, const std::string& peer, const std::string& client_name) {
     beast::flat_buffer buffer;
     while (!stopping) {
       http::request_parser<http::string_body> parser;
@@ -211,7 +231,7 @@ struct RestServer::Impl {
       if (ec) break;
       Request req = parser.release();
       bool streamed = false;
-      Response res = Handle(req, socket, peer, streamed);
+      Response res = Handle(req, socket, peer, client_name, streamed);
       if (streamed) break;  // SSE wrote its own response and closes
       if (res.result_int() >= 400) {
         // The canonical name is the problem's "code" (the HTTP status alone is ambiguous).
@@ -224,7 +244,8 @@ struct RestServer::Impl {
   }
 
   template <typename Stream>
-  Response Handle(const Request& req, Stream& socket, const std::string& peer, bool& streamed) {
+  Response Handle(const Request& req, Stream& socket, const std::string& peer, const std::string& client_name,
+                  bool& streamed) {
     const std::string target(req.target());
     const size_t qmark = target.find('?');
     const std::string path = target.substr(0, qmark);
@@ -238,20 +259,18 @@ struct RestServer::Impl {
     }
     if (path == "/v1/openapi.json" && method == http::verb::get)
       return Json(req, http::status::ok, OpenApiDocument());
-    Caller caller;
-    caller.peer = peer;
-    if (options.tokens != nullptr) {
-      const beast::string_view header = req[http::field::authorization];
-      auto authenticated = options.tokens->Authenticate(std::string_view(header.data(), header.size()));
-      if (!authenticated.ok()) {
-        core.AuditRefused(caller, "rest");
-        Response res = Problem(req, authenticated.error());
-        res.set(http::field::www_authenticate, "Bearer realm=\"fracrecon\"");
-        return res;
-      }
-      authenticated->peer = peer;
-      caller = std::move(authenticated).value();
+    const beast::string_view header = req[http::field::authorization];
+    auto authenticated =
+        AuthenticateCaller(options.tokens, std::string_view(header.data(), header.size()), client_name, peer);
+    if (!authenticated.ok()) {
+      Caller refused;
+      refused.peer = peer;
+      core.AuditRefused(refused, "rest");
+      Response res = Problem(req, authenticated.error());
+      res.set(http::field::www_authenticate, "Bearer realm=\"fracrecon\"");
+      return res;
     }
+    const Caller caller = std::move(authenticated).value();
     if (path == "/metrics" && method == http::verb::get) {
       core.UpdateStateGauges();
       Response res{http::status::ok, req.version()};
@@ -273,7 +292,15 @@ struct RestServer::Impl {
       auto answer = StoreInstancesStowRs(options.received, core.metrics(), View(req[http::field::content_type]),
                                          req.body(), parts.size() == 3 ? parts[2] : "",
                                          {.max_parts = options.max_multipart_parts});
-      if (!answer.ok()) return Problem(req, answer.error());
+      const std::string study = parts.size() == 3 ? "study " + parts[2] + ": " : "";
+      if (!answer.ok()) {
+        core.AuditReceived(caller, "stow-rs", answer.error(), study + "request refused");
+        return Problem(req, answer.error());
+      }
+      core.AuditReceived(caller, "stow-rs",
+                         answer->refused == 0 ? ApiStatus() : ApiStatus(ApiError{ApiCode::kInvalidArgument, ""}),
+                         study + std::to_string(answer->stored) + " stored, " + std::to_string(answer->refused) +
+                             " refused");
       return FromIngest(req, std::move(answer).value());
     }
     if (parts.size() < 2 || parts[0] != "v1" || Verb(parts[1]).first != "jobs") {
@@ -503,6 +530,9 @@ ApiResult<std::unique_ptr<RestServer>> RestServer::Start(ReconstructionService& 
   if (options.tls_cert_file.empty() != options.tls_key_file.empty()) {
     return MakeApiError(ApiCode::kInvalidArgument, "REST TLS: give both a certificate and a key file");
   }
+  if (!options.tls_client_ca_file.empty() && options.tls_cert_file.empty()) {
+    return MakeApiError(ApiCode::kInvalidArgument, "REST mTLS: a client CA needs the server's own certificate and key");
+  }
   if (!options.tls_cert_file.empty()) {
     impl.tls = std::make_unique<asio::ssl::context>(asio::ssl::context::tls_server);
     impl.tls->set_options(asio::ssl::context::default_workarounds | asio::ssl::context::no_sslv2 |
@@ -511,10 +541,16 @@ ApiResult<std::unique_ptr<RestServer>> RestServer::Start(ReconstructionService& 
                           ec);
     if (!ec) impl.tls->use_certificate_chain_file(options.tls_cert_file, ec);
     if (!ec) impl.tls->use_private_key_file(options.tls_key_file, asio::ssl::context::pem, ec);
+    if (!ec && !options.tls_client_ca_file.empty()) {
+      // mTLS as an alternative to tokens: a certificate is asked for, not
+      // required; one that does not verify against the CA ends the handshake.
+      impl.tls->load_verify_file(options.tls_client_ca_file, ec);
+      if (!ec) impl.tls->set_verify_mode(asio::ssl::verify_peer, ec);
+    }
     if (ec) {
-      return MakeApiError(ApiCode::kFailedPrecondition, "REST TLS: cannot load " + options.tls_cert_file +
-                                                            " / " + options.tls_key_file + ": " +
-                                                            ec.message());
+      const std::string ca = options.tls_client_ca_file.empty() ? "" : " / " + options.tls_client_ca_file;
+      return MakeApiError(ApiCode::kFailedPrecondition, "REST TLS: cannot load " + options.tls_cert_file + " / " +
+                                                            options.tls_key_file + ca + ": " + ec.message());
     }
   }
   server->port_ = impl.acceptor.local_endpoint().port();

@@ -41,6 +41,8 @@ struct RestServerOptions {
   // PEM files; both empty = plaintext (main allows that on loopback only).
   std::string tls_cert_file = {};  // certificate chain
   std::string tls_key_file = {};
+  // PEM CA bundle for client certificates (mTLS; principal = subject CN); "" = tokens only.
+  std::string tls_client_ca_file = {};
   TokenStore* tokens = nullptr;  // nullptr = no authentication (main: --no-auth, loopback only)
   // Where DICOMweb STOW-RS (POST /dicomweb/studies) stores instances: the same
   // store the C-STORE receiver fills. nullptr = STOW-RS answers FAILED_PRECONDITION.

@@ -141,6 +141,11 @@ class ReconstructionService {
   void CountError(ApiCode code, std::string_view api);
   // A refused authentication, for the audit log (the adapters call it).
   void AuditRefused(const Caller& caller, std::string_view action);
+  // An ingest outside any job (STOW-RS into the received series), for the audit log.
+  void AuditReceived(const Caller& caller, std::string_view action, const ApiStatus& outcome,
+                     std::string_view detail) {
+    Audit(caller, action, "", outcome, detail);
+  }
 
  private:
   friend class UploadSession;

@@ -54,6 +54,8 @@ ApiStatus LoadConfigFile(const std::filesystem::path& file, ServerConfig& config
       {"no_auth", Set(config.no_auth)},
       {"tls_cert", Set(config.tls_cert)},
       {"tls_key", Set(config.tls_key)},
+      {"tls_client_ca", Set(config.tls_client_ca)},
+      {"log_format", Set(config.log_format)},
       {"audit_log", Set(config.audit_log)},
       {"dicom_port", Set(config.dicom_port)},
       {"dicom_ae_title", Set(config.dicom_ae_title)},

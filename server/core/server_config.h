@@ -27,6 +27,8 @@ struct ServerConfig {
   bool no_auth = false;
   std::string tls_cert = {};
   std::string tls_key = {};
+  std::string tls_client_ca = {};  // PEM CA for client certificates (mTLS); "" = tokens only
+  std::string log_format = "text";  // or "json" (one JSON object per line)
   std::string audit_log = {};  // "" = DATA_DIR/audit.log
   int dicom_port = -1;         // -1 = no DICOM receiver
   std::string dicom_ae_title = "FRACRECON";

@@ -39,13 +39,8 @@ ApiError SqlError(sqlite3* db, const std::string& what) {
 }
 
 ApiStatus ValidateName(const std::string& name) {
-  if (name.empty() || name.size() > 64)
-    return MakeApiError(ApiCode::kInvalidArgument, "token name: 1..64 characters");
-  for (char c : name) {
-    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' ||
-                    c == '_' || c == '-';
-    if (!ok) return MakeApiError(ApiCode::kInvalidArgument, "token name: only [A-Za-z0-9._-] are allowed");
-  }
+  if (!IsPrincipalName(name))
+    return MakeApiError(ApiCode::kInvalidArgument, "token name: 1..64 characters of [A-Za-z0-9._-]");
   return {};
 }
 
@@ -172,6 +167,24 @@ ApiResult<Caller> TokenStore::Authenticate(std::string_view authorization) {
   if (rc == SQLITE_DONE) return refused;
   if (rc != SQLITE_ROW) return SqlError(db_, "looking up a token");
   return Caller{.name = select.Text(0), .admin = select.Int(1) != 0, .peer = {}};
+}
+
+ApiResult<Caller> AuthenticateCaller(TokenStore* tokens, std::string_view authorization,
+                                     std::string_view certificate_cn, const std::string& peer) {
+  Caller caller;
+  caller.peer = peer;
+  if (tokens == nullptr) return caller;  // authentication off (loopback only)
+  if (!authorization.empty() || certificate_cn.empty()) {
+    FRACRECON_API_ASSIGN_OR_RETURN(caller, tokens->Authenticate(authorization));
+    caller.peer = peer;
+    return caller;
+  }
+  if (!IsPrincipalName(certificate_cn)) {
+    return MakeApiError(ApiCode::kUnauthenticated,
+                        "the client certificate's subject CN is not a principal name ([A-Za-z0-9._-], 1..64)");
+  }
+  caller.name = std::string(certificate_cn);
+  return caller;
 }
 
 }  // namespace fracrecon::server

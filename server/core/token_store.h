@@ -56,6 +56,14 @@ class TokenStore {
   std::mutex mutex_;
 };
 
+// The caller of one request, from what the adapter's transport gave: the
+// Authorization header when there is one (a bearer token, which must be
+// valid), else the subject CN of a client certificate the TLS layer verified
+// against --tls-client-ca (mTLS; never an admin: use an admin token for that),
+// else kUnauthenticated. `tokens` null = authentication off: "anonymous".
+ApiResult<Caller> AuthenticateCaller(TokenStore* tokens, std::string_view authorization,
+                                     std::string_view certificate_cn, const std::string& peer);
+
 // "frt_" + 43 base64url characters of 32 bytes from OpenSSL's RAND_bytes.
 std::string NewToken();
 

@@ -1,6 +1,7 @@
 #include "server/dicom/dicom_receiver.h"
 
 #include <atomic>
+#include <set>
 #include <random>
 #include <thread>
 
@@ -10,6 +11,7 @@
 #include <dcmtk/dcmdata/dcuid.h>
 #include <dcmtk/dcmnet/diutil.h>
 #include <dcmtk/dcmnet/scp.h>
+#include <dcmtk/oflog/oflog.h>
 #include <spdlog/spdlog.h>
 
 #include "server/dicom/instance_ingest.h"
@@ -29,13 +31,41 @@ class StoreScp final : public DcmSCP {
                                     const DcmPresentationContextInfo& info) override {
     if (message->CommandField != DIMSE_C_STORE_RQ) return DcmSCP::handleIncomingCommand(message, info);
     T_DIMSE_C_StoreRQ& request = message->msg.CStoreRQ;
-    DcmDataset* dataset = nullptr;
-    const OFCondition received = receiveSTORERequest(request, info.presentationContextID, dataset);
-    Uint16 status = STATUS_STORE_Error_CannotUnderstand;
-    if (received.good() && dataset != nullptr) status = Store(*dataset);
-    delete dataset;
-    if (received.bad()) return received;  // the association is broken; nothing was stored
-    return sendSTOREResponse(info.presentationContextID, request, status);
+    // Straight to a file (the data set bytes as sent, after a meta header
+    // DCMTK writes): DCMTK's in-memory receive would parse the data set with
+    // its recursive parser before any check could run.
+    const fs::path temp = store_.incoming_directory() / (RandomHex(16) + ".part");
+    const OFCondition received = receiveSTORERequest(request, info.presentationContextID, OFString(temp.c_str()));
+    if (received.bad()) {
+      std::error_code ec;
+      fs::remove(temp, ec);  // the association is broken; nothing was stored
+      return received;
+    }
+    const IngestedInstance instance = IngestDicomFile(store_, temp);
+    Count(instance);
+    // The PS3.18 I.2.2 failure reasons IngestDicomFile gives are the C-STORE
+    // status codes of PS3.4 Annex B.2.3 (0x0122, 0xA700, 0xA900, 0xCxxx).
+    return sendSTOREResponse(info.presentationContextID, request, instance.failure_reason);
+  }
+
+  // One audit line per association (not per instance: each line is synced
+  // to disk, and a series is hundreds of instances): how many instances were
+  // stored and refused, and the series stored into. A refused instance may
+  // have no readable series, so it is counted, not named.
+  void notifyAssociationTermination() override {
+    DcmSCP::notifyAssociationTermination();
+    if (options_.audit != nullptr && (stored_ > 0 || refused_ > 0)) {
+      Caller pacs{.name = std::string("dicom:") + getPeerAETitle().c_str(), .peer = getPeerIP().c_str()};
+      std::string detail = std::to_string(stored_) + " stored, " + std::to_string(refused_) + " refused";
+      const char* separator = "; series ";
+      for (const std::string& series : series_) {
+        detail += separator + series;
+        separator = ", ";
+      }
+      options_.audit->Record(pacs, "c-store", "", refused_ == 0 ? ApiCode::kOk : ApiCode::kInvalidArgument, detail);
+    }
+    stored_ = refused_ = 0;
+    series_.clear();
   }
 
   OFBool checkCalledAETitleAccepted(const OFString& called) override {
@@ -54,39 +84,22 @@ class StoreScp final : public DcmSCP {
   OFBool stopAfterCurrentAssociation() override { return stop_.load(); }
 
  private:
-  // Writes the instance to a temporary file and hands it to the store; the
-  // DIMSE status says whether it is kept. Logs UIDs only, never patient data.
-  Uint16 Store(DcmDataset& dataset) {
-    OFString study, series, sop;
-    dataset.findAndGetOFString(DCM_StudyInstanceUID, study);
-    dataset.findAndGetOFString(DCM_SeriesInstanceUID, series);
-    dataset.findAndGetOFString(DCM_SOPInstanceUID, sop);
-    if (!IsDicomUid(study.c_str()) || !IsDicomUid(series.c_str()) || !IsDicomUid(sop.c_str())) {
-      DicomLog()->warn("instance refused: missing or malformed Study/Series/SOP Instance UID");
-      return STATUS_STORE_Error_DataSetDoesNotMatchSOPClass;
+  void Count(const IngestedInstance& instance) {
+    if (!instance.stored()) {
+      ++refused_;
+      return;
     }
-    const fs::path temp = store_.incoming_directory() / (RandomHex(16) + ".part");
-    DcmFileFormat file(&dataset);  // a deep copy; the meta header is made on save
-    const OFCondition saved = file.saveFile(temp.c_str(), EXS_LittleEndianExplicit);
-    if (saved.bad()) {
-      std::error_code ec;
-      fs::remove(temp, ec);
-      DicomLog()->error("series {}: cannot write an instance: {}", series.c_str(), saved.text());
-      return STATUS_STORE_Refused_OutOfResources;
-    }
-    const ApiStatus adopted = store_.Adopt(temp, study.c_str(), series.c_str(), sop.c_str());
-    if (!adopted.ok()) {
-      std::error_code ec;
-      fs::remove(temp, ec);
-      DicomLog()->error("series {}: {}", series.c_str(), adopted.error().message);
-      return STATUS_STORE_Refused_OutOfResources;
-    }
-    return STATUS_Success;
+    ++stored_;
+    series_.insert(instance.series_instance_uid);
   }
 
   ReceivedSeriesStore& store_;
   const DicomReceiverOptions& options_;
   std::atomic<bool>& stop_;
+  // This association's instances.
+  int stored_ = 0;
+  int refused_ = 0;
+  std::set<std::string> series_;
 };
 
 ApiStatus ValidateOptions(const DicomReceiverOptions& options) {
@@ -110,6 +123,10 @@ ApiStatus ValidateOptions(const DicomReceiverOptions& options) {
 }
 
 }  // namespace
+
+void ConfigureDcmtkLogging(bool json_logs) {
+  OFLog::getLogger("dcmtk").setLogLevel(json_logs ? OFLogger::OFF_LOG_LEVEL : OFLogger::ERROR_LOG_LEVEL);
+}
 
 struct DicomReceiver::Impl {
   ReceivedSeriesStore& store;

@@ -12,6 +12,8 @@
 #include <dcmtk/dcmdata/dcuid.h>
 #include <spdlog/spdlog.h>
 
+#include "engine/io/dicom_structure.h"
+
 namespace fracrecon::server {
 namespace {
 
@@ -66,18 +68,32 @@ IngestedInstance IngestDicomInstance(ReceivedSeriesStore& store, std::string_vie
     return Failed(out, kStowCannotUnderstand, "not a DICOM Part-10 file (no DICM prefix at byte 128)");
   }
   const fs::path temp = store.incoming_directory() / (RandomHex(16) + ".stow");
-  auto discard = [&temp] {
-    std::error_code ec;
-    fs::remove(temp, ec);
-  };
   {
     std::ofstream file(temp, std::ios::binary | std::ios::trunc);
     file.write(part10.data(), static_cast<std::streamsize>(part10.size()));
     file.close();
     if (!file) {
-      discard();
+      std::error_code ec;
+      fs::remove(temp, ec);
       return Failed(out, kStowOutOfResources, "cannot write the instance to the receive directory");
     }
+  }
+  return IngestDicomFile(store, temp, expected_study_uid);
+}
+
+IngestedInstance IngestDicomFile(ReceivedSeriesStore& store, const fs::path& temp,
+                                 std::string_view expected_study_uid) {
+  IngestedInstance out;
+  auto discard = [&temp] {
+    std::error_code ec;
+    fs::remove(temp, ec);
+  };
+  // DCMTK recurses once per nested sequence without a limit, and allocates a
+  // long value at its declared length: the guard first, on the file itself.
+  if (const io::StructureCheck structure = io::CheckDicomStructure(temp); !structure.ok) {
+    discard();
+    DicomLog()->warn("instance refused: {}", structure.reason);
+    return Failed(out, kStowCannotUnderstand, "DICOM structure refused: " + structure.reason);
   }
   // The header only: the pixel data stays on disk (large elements are not
   // loaded), so a hostile declared length costs no memory here.

@@ -1,11 +1,12 @@
-// One DICOM Part-10 instance that arrived over HTTP (DICOMweb STOW-RS) into the
-// same ReceivedSeriesStore the C-STORE receiver fills, so a job can be created
-// from it in the same way. The bytes are kept verbatim (the file the client
+// One DICOM Part-10 instance that arrived over HTTP (DICOMweb STOW-RS) or
+// DICOM C-STORE into the ReceivedSeriesStore, so a job can be created from it
+// whichever way it came. The bytes are kept verbatim (the file the client
 // sent, meta header included); DCMTK reads its header to find the UIDs and
 // check the SOP class. No DCMTK types in this header.
 #pragma once
 
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -54,5 +55,13 @@ std::string RandomHex(int digits);
 // (ReceivedSeriesStore::Adopt). Never throws; every refusal is a failure reason.
 IngestedInstance IngestDicomInstance(ReceivedSeriesStore& store, std::string_view part10,
                                      std::string_view expected_study_uid = {});
+
+// The same checks on a Part-10 file already written into
+// store.incoming_directory() (C-STORE receives straight to such a file): its
+// structure first (engine/io's guard: nesting depth, lengths past the end), so
+// DCMTK's recursive parser never sees a hostile data set, then the header. The
+// file is adopted into the store or removed.
+IngestedInstance IngestDicomFile(ReceivedSeriesStore& store, const std::filesystem::path& incoming,
+                                 std::string_view expected_study_uid = {});
 
 }  // namespace fracrecon::server

@@ -27,6 +27,7 @@
 #include "server/core/sqlite_job_store.h"
 #include "server/core/stages.h"
 #include "server/dicom/dicom_receiver.h"
+#include "tests/integration/hostile_dicom.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
@@ -72,13 +73,14 @@ class ServerDicomTest : public ::testing::Test {
     // The receiver's view: a long quiet period, so what it just received is not complete yet.
     receiving_ = std::make_unique<ReceivedSeriesStore>(dir_->path() / "received", 3600s);
     port_ = FreePort();
-    auto receiver = DicomReceiver::Start(
-        *receiving_,
-        {.ae_title = "FRACRECON", .port = port_, .allowed_calling_ae_titles = {"TESTPACS", "OTHER"}});
+    audit_ = std::move(AuditLog::Open(dir_->path() / "audit.log")).value();
+    auto receiver = DicomReceiver::Start(*receiving_, {.ae_title = "FRACRECON",
+                                                       .port = port_,
+                                                       .allowed_calling_ae_titles = {"TESTPACS", "OTHER"},
+                                                       .audit = audit_.get()});
     ASSERT_TRUE(receiver.ok()) << receiver.error().message;
     receiver_ = std::move(receiver).value();
 
-    audit_ = std::move(AuditLog::Open(dir_->path() / "audit.log")).value();
     store_ = std::move(SqliteJobStore::Open(dir_->path() / "jobs.db")).value();
     artifacts_ = std::make_unique<LocalArtifactStore>(dir_->path() / "jobs");
     manager_ = std::make_unique<JobManager>(*store_, *artifacts_, DefaultPipeline(),
@@ -237,6 +239,37 @@ TEST_F(ServerDicomTest, CallersOffTheAllowListAndWrongCalledAeAreRefused) {
   ASSERT_EQ(Push(dir_->path() / "push", "TESTPACS"), 0) << ReadFile(dir_->path() / "storescu.log");
   ASSERT_EQ(receiving_->List(NowMs())->size(), 1u);
   EXPECT_EQ(receiving_->List(NowMs())->front().files, 24);
+}
+
+// The receiver takes each instance to a file and runs the structure guard on
+// it before DCMTK parses it (DCMTK's in-memory receive would parse first):
+// one slice with sequences nested 100 deep (storescu's own DCMTK copes with
+// that; the guard allows 64) is refused, the rest of the series is stored,
+// and the association is one audit line.
+TEST_F(ServerDicomTest, AnInstanceNestedTooDeepIsRefusedAndTheAssociationIsAudited) {
+  const io::WrittenSeries series = WriteSeries(dir_->path() / "push", 1);
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(dir_->path() / "push")) files.push_back(e.path());
+  ASSERT_EQ(files.size(), 24u);
+  std::sort(files.begin(), files.end());
+  const std::string nested = ReadFile(files.back()) + testing::hostile_dicom::NestedDefined(100);
+  std::ofstream(files.back(), std::ios::binary | std::ios::trunc) << nested;
+  Push(dir_->path() / "push", "TESTPACS");  // its exit status for a refused instance varies by DCMTK version
+
+  auto listed = receiving_->List(NowMs());
+  ASSERT_TRUE(listed.ok());
+  ASSERT_EQ(listed->size(), 1u) << ReadFile(dir_->path() / "storescu.log");
+  EXPECT_EQ(listed->front().files, 23);
+  std::vector<std::string> c_store;
+  std::ifstream in(dir_->path() / "audit.log");
+  for (std::string line; std::getline(in, line);) {
+    if (line.find("\"c-store\"") != std::string::npos) c_store.push_back(line);
+  }
+  ASSERT_EQ(c_store.size(), 1u);
+  EXPECT_NE(c_store[0].find("\"principal\":\"dicom:TESTPACS\""), std::string::npos) << c_store[0];
+  EXPECT_NE(c_store[0].find("\"outcome\":\"INVALID_ARGUMENT\""), std::string::npos) << c_store[0];
+  EXPECT_NE(c_store[0].find("23 stored, 1 refused; series " + series.series_instance_uid), std::string::npos)
+      << c_store[0];
 }
 
 TEST(DicomReceiverOptions, RefusesMalformedSettings) {

@@ -29,6 +29,7 @@
 #include "engine/io/dicom_writer.h"
 #include "fracrecon/v1/reconstruction.grpc.pb.h"
 #include "server/core/sha256.h"
+#include "tests/integration/hostile_dicom.h"
 #include "tests/integration/server_process.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
@@ -42,6 +43,7 @@ namespace beast = boost::beast;
 namespace http = beast::http;
 using tcp = asio::ip::tcp;
 using fracrecon::testing::ReadFile;
+using namespace fracrecon::testing::hostile_dicom;
 using fracrecon::testing::ServerProcess;
 using fracrecon::testing::TempDir;
 using nlohmann::json;
@@ -72,21 +74,6 @@ std::string SliceName(int k) {
   return name;
 }
 
-uint16_t Le16(const std::string& b, size_t at) {
-  return static_cast<uint16_t>(static_cast<unsigned char>(b[at]) | static_cast<unsigned char>(b[at + 1])
-                                                                       << 8);
-}
-uint32_t Le32(const std::string& b, size_t at) {
-  return Le16(b, at) | static_cast<uint32_t>(Le16(b, at + 2)) << 16;
-}
-void PutLe16(std::string& b, size_t at, uint16_t v) {
-  b[at] = static_cast<char>(v & 0xFF);
-  b[at + 1] = static_cast<char>(v >> 8);
-}
-void PutLe32(std::string& b, size_t at, uint32_t v) {
-  PutLe16(b, at, static_cast<uint16_t>(v & 0xFFFF));
-  PutLe16(b, at + 2, static_cast<uint16_t>(v >> 16));
-}
 bool LongLength(const std::string& b, size_t vr) {
   const std::string v = b.substr(vr, 2);
   for (const char* l : {"OB", "OD", "OF", "OL", "OV", "OW", "SQ", "SV", "UC", "UN", "UR", "UT", "UV"}) {
@@ -108,42 +95,6 @@ size_t FindElement(const std::string& b, uint16_t group, uint16_t element) {
     at += (long_length ? 12 : 8) + length;
   }
   return std::string::npos;
-}
-
-std::string Tag(uint16_t group, uint16_t element) {
-  std::string t(4, '\0');
-  PutLe16(t, 0, group);
-  PutLe16(t, 2, element);
-  return t;
-}
-std::string SequenceHeader(uint16_t group, uint16_t element, uint32_t length) {
-  std::string h = Tag(group, element) + "SQ" + std::string(2, '\0') + std::string(4, '\0');
-  PutLe32(h, 8, length);
-  return h;
-}
-std::string ItemHeader(uint32_t length) {
-  std::string h = Tag(0xFFFE, 0xE000) + std::string(4, '\0');
-  PutLe32(h, 4, length);
-  return h;
-}
-
-// (FFFA,FFFA) Digital Signatures Sequence nested `depth` deep, undefined
-// lengths, never closed: ~20 bytes a level.
-std::string NestedUndefined(int depth) {
-  std::string out;
-  out.reserve(static_cast<size_t>(depth) * 20);
-  for (int i = 0; i < depth; ++i)
-    out += SequenceHeader(0xFFFA, 0xFFFA, 0xFFFFFFFFu) + ItemHeader(0xFFFFFFFFu);
-  return out;
-}
-// The same with explicit lengths, built from the inside out, properly closed.
-std::string NestedDefined(int depth) {
-  std::string inner;
-  for (int i = 0; i < depth; ++i) {
-    const std::string item = ItemHeader(static_cast<uint32_t>(inner.size())) + inner;
-    inner = SequenceHeader(0xFFFA, 0xFFFA, static_cast<uint32_t>(item.size())) + item;
-  }
-  return inner;
 }
 
 // Loads `bytes` with DCMTK, lets `edit` change the data set, and saves it.

@@ -10,6 +10,7 @@
 #include <netinet/in.h>
 #include <sys/socket.h>
 
+#include <fstream>
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
@@ -160,9 +161,11 @@ TEST(ServerPhi, MarkedPatientNameAndIdAppearInNoLogMetricRecordOrResult) {
   const int dicom_port = FreePort();
   const fs::path data = dir / "data";
   const fs::path log = dir / "server.log";
-  std::vector<std::string> extra;
+  // JSON logs (--log-format json): what a log shipper would index is searched too.
+  std::vector<std::string> extra = {"--log-format", "json"};
   if (have_storescu) {
-    extra = {"--dicom-port", std::to_string(dicom_port), "--dicom-allow", "PHITEST", "--dicom-quiet-s", "1"};
+    for (std::string arg : {"--dicom-port", "", "--dicom-allow", "PHITEST", "--dicom-quiet-s", "1"})
+      extra.push_back(arg.empty() ? std::to_string(dicom_port) : arg);
   }
   std::string why;
   auto server = ServerProcess::Start({.data_dir = data, .log_file = log, .extra_args = extra}, &why);
@@ -259,6 +262,20 @@ TEST(ServerPhi, MarkedPatientNameAndIdAppearInNoLogMetricRecordOrResult) {
   // logs, the audit log, jobs.db (and -wal), tokens.db, digests, manifests,
   // and every artifact of the result directories (result.json, report.html...).
   search("the server's log output", ReadFile(log));
+  // Every log line is one JSON object; the only other line is the "listening"
+  // line on stdout that scripts read (the log file holds both streams).
+  int json_lines = 0;
+  {
+    std::ifstream in(log);
+    for (std::string line; std::getline(in, line);) {
+      if (line.rfind("fracrecond listening ", 0) == 0) continue;
+      const nlohmann::json entry = nlohmann::json::parse(line, nullptr, false);
+      EXPECT_TRUE(entry.is_object() && entry.contains("msg") && entry.contains("level")) << "not a JSON log line: "
+                                                                                         << line;
+      ++json_lines;
+    }
+  }
+  EXPECT_GT(json_lines, 5);
   int stored_instances_with_markers = 0;
   int searched = 0;
   for (const auto& entry : fs::recursive_directory_iterator(data)) {

@@ -44,41 +44,75 @@ namespace http = beast::http;
 using tcp = asio::ip::tcp;
 using namespace std::chrono_literals;
 
-// A self-signed P-256 certificate for localhost / 127.0.0.1, valid for a day.
-void WriteSelfSignedCertificate(const fs::path& cert_file, const fs::path& key_file) {
+struct CertificatePem {
+  std::string cert, key;
+};
+
+std::string ToPem(int (*write)(BIO*, const void*), const void* object) {
+  BIO* bio = BIO_new(BIO_s_mem());
+  write(bio, object);
+  char* data = nullptr;
+  const long size = BIO_get_mem_data(bio, &data);
+  std::string pem(data, static_cast<size_t>(size));
+  BIO_free(bio);
+  return pem;
+}
+
+// A P-256 certificate for subject CN `cn`, valid for a day: with no `issuer`
+// the server's own, self-signed, a CA for localhost / 127.0.0.1 (it also signs
+// the test's client certificates); with one, a client certificate it signs.
+CertificatePem MakeCertificate(const std::string& cn, const CertificatePem* issuer = nullptr) {
+  static long serial = 1;
   EVP_PKEY* key = EVP_EC_gen("P-256");
-  ASSERT_NE(key, nullptr);
   X509* cert = X509_new();
+  X509* issuer_cert = nullptr;
+  EVP_PKEY* issuer_key = key;
+  if (issuer != nullptr) {
+    BIO* bio = BIO_new_mem_buf(issuer->cert.data(), static_cast<int>(issuer->cert.size()));
+    issuer_cert = PEM_read_bio_X509(bio, nullptr, nullptr, nullptr);
+    BIO_free(bio);
+    bio = BIO_new_mem_buf(issuer->key.data(), static_cast<int>(issuer->key.size()));
+    issuer_key = PEM_read_bio_PrivateKey(bio, nullptr, nullptr, nullptr);
+    BIO_free(bio);
+  }
   X509_set_version(cert, 2);
-  ASN1_INTEGER_set(X509_get_serialNumber(cert), 1);
+  ASN1_INTEGER_set(X509_get_serialNumber(cert), serial++);
   X509_gmtime_adj(X509_getm_notBefore(cert), -3600);
   X509_gmtime_adj(X509_getm_notAfter(cert), 24 * 3600);
   X509_set_pubkey(cert, key);
   X509_NAME* name = X509_get_subject_name(cert);
-  X509_NAME_add_entry_by_txt(name, "CN", MBSTRING_ASC, reinterpret_cast<const unsigned char*>("localhost"),
-                             -1, -1, 0);
-  X509_set_issuer_name(cert, name);
+  X509_NAME_add_entry_by_txt(name, "CN", MBSTRING_ASC, reinterpret_cast<const unsigned char*>(cn.c_str()), -1, -1,
+                             0);
+  X509_set_issuer_name(cert, issuer_cert != nullptr ? X509_get_subject_name(issuer_cert) : name);
   X509V3_CTX ctx;
   X509V3_set_ctx_nodb(&ctx);
-  X509V3_set_ctx(&ctx, cert, cert, nullptr, nullptr, 0);
-  for (const auto& [nid, value] : {std::pair{NID_subject_alt_name, "DNS:localhost,IP:127.0.0.1"},
-                                   std::pair{NID_basic_constraints, "critical,CA:TRUE"}}) {
+  X509V3_set_ctx(&ctx, issuer_cert != nullptr ? issuer_cert : cert, cert, nullptr, nullptr, 0);
+  const std::vector<std::pair<int, const char*>> extensions =
+      issuer == nullptr ? std::vector<std::pair<int, const char*>>{{NID_subject_alt_name, "DNS:localhost,IP:127.0.0.1"},
+                                                                   {NID_basic_constraints, "critical,CA:TRUE"}}
+                        : std::vector<std::pair<int, const char*>>{{NID_basic_constraints, "critical,CA:FALSE"},
+                                                                   {NID_ext_key_usage, "clientAuth"}};
+  for (const auto& [nid, value] : extensions) {
     X509_EXTENSION* ext = X509V3_EXT_conf_nid(nullptr, &ctx, nid, value);
-    ASSERT_NE(ext, nullptr);
+    EXPECT_NE(ext, nullptr);
     X509_add_ext(cert, ext, -1);
     X509_EXTENSION_free(ext);
   }
-  ASSERT_GT(X509_sign(cert, key, EVP_sha256()), 0);
-  FILE* out = std::fopen(cert_file.c_str(), "w");
-  ASSERT_NE(out, nullptr);
-  PEM_write_X509(out, cert);
-  std::fclose(out);
-  out = std::fopen(key_file.c_str(), "w");
-  ASSERT_NE(out, nullptr);
-  PEM_write_PrivateKey(out, key, nullptr, nullptr, 0, nullptr, nullptr);
-  std::fclose(out);
+  EXPECT_GT(X509_sign(cert, issuer_key, EVP_sha256()), 0);
+  CertificatePem pem{
+      ToPem([](BIO* bio, const void* x) { return PEM_write_bio_X509(bio, static_cast<X509*>(const_cast<void*>(x))); },
+            cert),
+      ToPem(
+          [](BIO* bio, const void* k) {
+            return PEM_write_bio_PrivateKey(bio, static_cast<EVP_PKEY*>(const_cast<void*>(k)), nullptr, nullptr, 0,
+                                            nullptr, nullptr);
+          },
+          key)};
+  if (issuer_key != key) EVP_PKEY_free(issuer_key);
+  X509_free(issuer_cert);
   X509_free(cert);
   EVP_PKEY_free(key);
+  return pem;
 }
 
 struct HttpAnswer {
@@ -90,8 +124,10 @@ class ServerSecurityTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = std::make_unique<testing::TempDir>("security");
-    WriteSelfSignedCertificate(dir_->path() / "cert.pem", dir_->path() / "key.pem");
-    cert_pem_ = ReadFile(dir_->path() / "cert.pem");
+    server_ = MakeCertificate("localhost");
+    std::ofstream(dir_->path() / "cert.pem") << server_.cert;
+    std::ofstream(dir_->path() / "key.pem") << server_.key;
+    cert_pem_ = server_.cert;
     tokens_ = std::move(TokenStore::Open(dir_->path() / "tokens.db")).value();
     alice_ = tokens_->Create("alice", false)->token;
     bob_ = tokens_->Create("bob", false)->token;
@@ -109,6 +145,7 @@ class ServerSecurityTest : public ::testing::Test {
                                               .enable_reflection = false,
                                               .tls_cert_file = cert,
                                               .tls_key_file = key,
+                                              .tls_client_ca_file = cert,
                                               .tokens = tokens_.get()});
     ASSERT_TRUE(grpc.ok()) << grpc.error().message;
     grpc_ = std::move(grpc).value();
@@ -116,6 +153,7 @@ class ServerSecurityTest : public ::testing::Test {
                                               .port = 0,
                                               .tls_cert_file = cert,
                                               .tls_key_file = key,
+                                              .tls_client_ca_file = cert,
                                               .tokens = tokens_.get()});
     ASSERT_TRUE(rest.ok()) << rest.error().message;
     rest_ = std::move(rest).value();
@@ -154,28 +192,51 @@ class ServerSecurityTest : public ::testing::Test {
   }
 
   // One HTTPS request over TLS, verifying the server's certificate for localhost.
+  // One HTTPS request over TLS, verifying the server's certificate for
+  // localhost, presenting `client`'s certificate when given. Status -1 when
+  // the connection fails (a refused client certificate: with TLS 1.3 the
+  // server's alert arrives after the client's side of the handshake).
   HttpAnswer Https(http::verb method, const std::string& target, const std::string& token,
-                   const std::string& body = "") {
+                   const std::string& body = "", const CertificatePem* client = nullptr) {
     asio::io_context io;
     asio::ssl::context tls(asio::ssl::context::tls_client);
     tls.add_certificate_authority(asio::buffer(cert_pem_));
     tls.set_verify_mode(asio::ssl::verify_peer);
+    if (client != nullptr) {
+      tls.use_certificate(asio::buffer(client->cert), asio::ssl::context::pem);
+      tls.use_private_key(asio::buffer(client->key), asio::ssl::context::pem);
+    }
     asio::ssl::stream<tcp::socket> stream(io, tls);
     stream.set_verify_callback(asio::ssl::host_name_verification("localhost"));
     stream.next_layer().connect(
         tcp::endpoint(asio::ip::make_address("127.0.0.1"), static_cast<unsigned short>(rest_->port())));
-    stream.handshake(asio::ssl::stream_base::client);
+    boost::system::error_code ec;
+    stream.handshake(asio::ssl::stream_base::client, ec);
+    if (ec) return {-1, "", "", ec.message()};
     http::request<http::string_body> req{method, target, 11};
     req.set(http::field::host, "localhost");
     if (!token.empty()) req.set(http::field::authorization, "Bearer " + token);
     req.body() = body;
     req.prepare_payload();
-    http::write(stream, req);
+    http::write(stream, req, ec);
     beast::flat_buffer buffer;
     http::response<http::string_body> res;
-    http::read(stream, buffer, res);
+    if (!ec) http::read(stream, buffer, res, ec);
+    if (ec) return {-1, "", "", ec.message()};
     return {static_cast<int>(res.result_int()), std::string(res[http::field::content_type]),
             std::string(res[http::field::www_authenticate]), res.body()};
+  }
+
+  // A stub over TLS presenting `client`'s certificate (mTLS).
+  std::unique_ptr<v1::Reconstruction::Stub> StubWithCertificate(const CertificatePem& client) {
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = cert_pem_;
+    ssl.pem_private_key = client.key;
+    ssl.pem_cert_chain = client.cert;
+    grpc::ChannelArguments args;
+    args.SetSslTargetNameOverride("localhost");
+    return v1::Reconstruction::NewStub(grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(grpc_->port()),
+                                                                 grpc::SslCredentials(ssl), args));
   }
 
   std::vector<nlohmann::json> AuditLines() {
@@ -186,6 +247,7 @@ class ServerSecurityTest : public ::testing::Test {
   }
 
   std::unique_ptr<testing::TempDir> dir_;
+  CertificatePem server_;  // also the CA of client certificates (--tls-client-ca)
   std::string cert_pem_, alice_, bob_, root_;
   std::unique_ptr<TokenStore> tokens_;
   std::unique_ptr<AuditLog> audit_;
@@ -248,6 +310,52 @@ TEST_F(ServerSecurityTest, RestOverTlsRefusesMissingAndWrongTokens) {
   ASSERT_EQ(created.status, 201) << created.body;
   EXPECT_EQ(nlohmann::json::parse(created.body)["owner"], "bob");
   EXPECT_EQ(Https(http::verb::get, "/v1/jobs", bob_).status, 200);
+}
+
+// mTLS as the alternative to a token: a client certificate signed by the
+// --tls-client-ca authenticates as its subject CN (owner of what it creates,
+// never an admin); one from another CA ends the handshake; a CN that is not a
+// principal name is refused; a token, when sent, still decides.
+TEST_F(ServerSecurityTest, ClientCertificatesSignedByTheClientCaAuthenticateAsTheirCn) {
+  const CertificatePem carol = MakeCertificate("carol", &server_);
+  const CertificatePem stranger_ca = MakeCertificate("localhost");
+  const CertificatePem mallory = MakeCertificate("mallory", &stranger_ca);
+  const CertificatePem odd = MakeCertificate("carol smith", &server_);
+
+  auto as_carol = StubWithCertificate(carol);
+  v1::CreateJobRequest request;
+  request.set_request_id("by-certificate");
+  v1::Job job;
+  const grpc::Status created = as_carol->CreateJob(Context("").get(), request, &job);
+  ASSERT_TRUE(created.ok()) << created.error_message();
+  EXPECT_EQ(job.owner(), "carol");
+  v1::Job seen;
+  EXPECT_EQ(Get(alice_, job.job_id(), &seen).error_code(), grpc::StatusCode::NOT_FOUND);  // carol's, not alice's
+  v1::ListJobsRequest list;
+  v1::ListJobsResponse listed;
+  ASSERT_TRUE(as_carol->ListJobs(Context("").get(), list, &listed).ok());
+  EXPECT_EQ(listed.jobs_size(), 1);
+  // A token sent beside the certificate decides: a wrong one is refused.
+  EXPECT_EQ(as_carol->ListJobs(Context("frt_wrong").get(), list, &listed).error_code(),
+            grpc::StatusCode::UNAUTHENTICATED);
+  ASSERT_TRUE(as_carol->ListJobs(Context(alice_).get(), list, &listed).ok());
+  EXPECT_EQ(listed.jobs_size(), 0);  // alice's view: carol's job is not hers
+
+  const grpc::Status stranger = StubWithCertificate(mallory)->CreateJob(Context("").get(), request, &job);
+  EXPECT_EQ(stranger.error_code(), grpc::StatusCode::UNAVAILABLE) << stranger.error_message();
+  EXPECT_EQ(StubWithCertificate(odd)->CreateJob(Context("").get(), request, &job).error_code(),
+            grpc::StatusCode::UNAUTHENTICATED);
+
+  const HttpAnswer rest_listed = Https(http::verb::get, "/v1/jobs", "", "", &carol);
+  ASSERT_EQ(rest_listed.status, 200) << rest_listed.body;
+  EXPECT_EQ(nlohmann::json::parse(rest_listed.body)["jobs"].size(), 1u);
+  const HttpAnswer rest_created = Https(http::verb::post, "/v1/jobs", "", R"({"request_id":"rest-cert"})", &carol);
+  ASSERT_EQ(rest_created.status, 201) << rest_created.body;
+  EXPECT_EQ(nlohmann::json::parse(rest_created.body)["owner"], "carol");
+  EXPECT_EQ(Https(http::verb::get, "/v1/jobs", "", "", &mallory).status, -1);
+  EXPECT_EQ(Https(http::verb::get, "/v1/jobs", "", "", &odd).status, 401);
+  EXPECT_EQ(Https(http::verb::get, "/v1/jobs", "frt_wrong", "", &carol).status, 401);
+  EXPECT_EQ(Https(http::verb::get, "/v1/jobs", "").status, 401);  // neither: refused as before
 }
 
 TEST_F(ServerSecurityTest, RestPlaintextRequestToTheTlsPortGetsNoHttpAnswer) {

@@ -17,6 +17,7 @@
 
 #include "engine/io/dicom_writer.h"
 #include "server/api/rest_server.h"
+#include "server/core/audit_log.h"
 #include "server/core/job_manager.h"
 #include "server/core/local_artifact_store.h"
 #include "server/core/received_series_store.h"
@@ -25,6 +26,7 @@
 #include "server/core/sqlite_job_store.h"
 #include "server/core/stages.h"
 #include "server/core/token_store.h"
+#include "tests/integration/hostile_dicom.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
@@ -86,7 +88,8 @@ class ServerStowTest : public ::testing::Test {
     manager_ = std::make_unique<JobManager>(*store_, *artifacts_, DefaultPipeline(),
                                             JobManagerOptions{.max_concurrent_jobs = 1}, &metrics_);
     ASSERT_TRUE(manager_->Start().ok());
-    service_ = std::make_unique<ReconstructionService>(*store_, *artifacts_, *manager_, metrics_, nullptr,
+    audit_ = std::move(AuditLog::Open(dir_->path() / "audit.log")).value();
+    service_ = std::make_unique<ReconstructionService>(*store_, *artifacts_, *manager_, metrics_, audit_.get(),
                                                        received_.get());
     auto rest = RestServer::Start(*service_, {.address = "127.0.0.1",
                                               .port = 0,
@@ -163,6 +166,7 @@ class ServerStowTest : public ::testing::Test {
   std::unique_ptr<testing::TempDir> dir_;
   std::unique_ptr<TokenStore> tokens_;
   std::string token_;
+  std::unique_ptr<AuditLog> audit_;
   std::unique_ptr<SqliteJobStore> store_;
   std::unique_ptr<LocalArtifactStore> artifacts_;
   std::unique_ptr<ReceivedSeriesStore> received_;
@@ -290,6 +294,39 @@ TEST_F(ServerStowTest, StowRsAnswersPerInstanceFailuresWith202And409) {
   ASSERT_EQ(answer.status, 409) << answer.body;
   EXPECT_EQ(received_->Find(series.written.series_instance_uid, NowMs())->files, 1);
   EXPECT_EQ(metrics_.Get("fracrecon_stow_instances_total", "outcome=\"failed\""), 6.0);
+}
+
+// The structure guard runs on every STOW-RS part before DCMTK reads it: 20000
+// nested sequences after the pixel data would overflow DCMTK's recursive
+// parser on the connection thread (and end the server). Each request is one
+// line in the audit log.
+TEST_F(ServerStowTest, DeeplyNestedInstanceIsRefusedAndTheRequestIsAudited) {
+  const Series series = Write("nested", 1);
+  const std::string good = ReadFile(series.files[0]);
+  const std::string nested = ReadFile(series.files[1]) + testing::hostile_dicom::NestedUndefined(20000);
+  Answer answer = Call(http::verb::post, "/dicomweb/studies", RelatedBody({good, nested}), RelatedType());
+  ASSERT_EQ(answer.status, 202) << answer.body;
+  const std::vector<json> failed = Items(answer.Json(), "00081198");
+  ASSERT_EQ(failed.size(), 1u);
+  EXPECT_EQ(failed[0]["00081197"]["Value"][0], 0xC000);
+  EXPECT_EQ(received_->Find(series.written.series_instance_uid, NowMs())->files, 1);
+  EXPECT_EQ(Call(http::verb::get, "/healthz").status, 200);  // still serving
+
+  answer = Call(http::verb::post, "/dicomweb/studies/" + series.written.study_instance_uid, RelatedBody({good}),
+                RelatedType());
+  ASSERT_EQ(answer.status, 200) << answer.body;
+  std::vector<json> stow;
+  std::ifstream in(dir_->path() / "audit.log");
+  for (std::string line; std::getline(in, line);) {
+    const json entry = json::parse(line);
+    if (entry["action"] == "stow-rs") stow.push_back(entry);
+  }
+  ASSERT_EQ(stow.size(), 2u);
+  EXPECT_EQ(stow[0]["principal"], "pacs-bridge");
+  EXPECT_EQ(stow[0]["outcome"], "INVALID_ARGUMENT");
+  EXPECT_EQ(stow[0]["detail"], "1 stored, 1 refused");
+  EXPECT_EQ(stow[1]["outcome"], "OK");
+  EXPECT_EQ(stow[1]["detail"], "study " + series.written.study_instance_uid + ": 1 stored, 0 refused");
 }
 
 TEST_F(ServerStowTest, HostileMultipartIsRefusedWithProblemDetails) {

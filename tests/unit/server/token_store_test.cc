@@ -85,5 +85,32 @@ TEST(TokenStore, RefusesBadNames) {
   }
 }
 
+// The adapters' one rule: a bearer token when the request has one, else a
+// verified client certificate's CN, else refused; no store = anonymous.
+TEST(AuthenticateCaller, TokenFirstThenCertificateNameElseRefused) {
+  testing::TempDir dir("authenticate");
+  auto store = std::move(TokenStore::Open(dir / "tokens.db")).value();
+  const std::string alice = store->Create("alice", true)->token;
+  auto by_token = AuthenticateCaller(store.get(), "Bearer " + alice, "carol", "ipv4:127.0.0.1:1");
+  ASSERT_TRUE(by_token.ok());
+  EXPECT_EQ(by_token->name, "alice");
+  EXPECT_TRUE(by_token->admin);
+  EXPECT_EQ(by_token->peer, "ipv4:127.0.0.1:1");
+  // A wrong token is refused even beside a good certificate.
+  EXPECT_EQ(AuthenticateCaller(store.get(), "Bearer frt_wrong", "carol", "").error().code, ApiCode::kUnauthenticated);
+  auto by_certificate = AuthenticateCaller(store.get(), "", "carol", "p");
+  ASSERT_TRUE(by_certificate.ok());
+  EXPECT_EQ(by_certificate->name, "carol");
+  EXPECT_FALSE(by_certificate->admin);  // certificates never make an admin
+  EXPECT_EQ(by_certificate->peer, "p");
+  for (const char* bad : {"carol smith", "a/b", "\xc3\xa9", ""}) {
+    EXPECT_FALSE(AuthenticateCaller(store.get(), "", bad, "").ok()) << bad;
+  }
+  EXPECT_FALSE(AuthenticateCaller(store.get(), "", std::string(65, 'a'), "").ok());
+  auto anonymous = AuthenticateCaller(nullptr, "", "", "p");
+  ASSERT_TRUE(anonymous.ok());
+  EXPECT_EQ(anonymous->name, "anonymous");
+}
+
 }  // namespace
 }  // namespace fracrecon::server
