@@ -116,58 +116,101 @@ int PrintFetched(const FetchSummary& s, const fs::path& out) {
 struct SubmitArgs {
   RemoteOptions remote;
   std::string fractured, intact, out, name;
+  std::string resume = {};  // job id of an interrupted submit
 };
+
+// Creates the job, or with --resume finds the one an interrupted submit made.
+Result<v1::Job> SubmitJob(RemoteClient& c, const SubmitArgs& args) {
+  v1::Job job;
+  if (!args.resume.empty()) {
+    v1::GetJobRequest get;
+    get.set_job_id(args.resume);
+    const grpc::Status found = c.stub().GetJob(c.Context().get(), get, &job);
+    if (!found.ok()) return c.Describe(found, "resuming job " + args.resume);
+    std::printf("job %s resumed on %s (%s)\n", job.job_id().c_str(), args.remote.server.c_str(),
+                std::string(JobStateText(job.state())).c_str());
+    return job;
+  }
+  v1::CreateJobRequest create;
+  std::random_device device;
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string id = "cli-";
+  for (int i = 0; i < 24; ++i) id.push_back(kHex[device() & 0xF]);
+  create.set_request_id(id);
+  create.set_display_name(args.name);
+  const grpc::Status created = c.stub().CreateJob(c.Context().get(), create, &job);
+  if (!created.ok()) return c.Describe(created, "creating the job");
+  std::printf("job %s created on %s\n", job.job_id().c_str(), args.remote.server.c_str());
+  return job;
+}
+
+bool Committed(const v1::Job& job, v1::SeriesRole role) {
+  for (const v1::Series& s : job.series()) {
+    if (s.role() == role && s.committed()) return true;
+  }
+  return false;
+}
 
 int RunSubmit(const SubmitArgs& args) {
   auto client = RemoteClient::Connect(args.remote);
   if (!client.ok()) return Fail("submit", client.error());
   RemoteClient& c = **client;
-  v1::CreateJobRequest create;
-  {
-    std::random_device device;
-    static constexpr char kHex[] = "0123456789abcdef";
-    std::string id = "cli-";
-    for (int i = 0; i < 24; ++i) id.push_back(kHex[device() & 0xF]);
-    create.set_request_id(id);
-  }
-  create.set_display_name(args.name);
-  v1::Job job;
-  const grpc::Status created = c.stub().CreateJob(c.Context().get(), create, &job);
-  if (!created.ok()) return Fail("submit", c.Describe(created, "creating the job"));
+  auto submitted = SubmitJob(c, args);
+  if (!submitted.ok()) return Fail("submit", submitted.error());
+  const v1::Job job = std::move(submitted).value();
   const std::string& id = job.job_id();
-  std::printf("job %s created on %s\n", id.c_str(), args.remote.server.c_str());
   std::fflush(stdout);
+  // A resumed job that was started already is only watched and fetched.
+  const bool uploading = job.state() == v1::JOB_STATE_CREATED;
 
   const bool tty = isatty(fileno(stderr)) != 0;
   for (const auto& [role, dir] : {std::pair{v1::SERIES_ROLE_FRACTURED, args.fractured},
                                   std::pair{v1::SERIES_ROLE_INTACT, args.intact}}) {
+    if (!uploading) break;
     const char* r = role == v1::SERIES_ROLE_FRACTURED ? "fractured" : "intact";
+    if (Committed(job, role)) {
+      std::printf("%s: committed already\n", r);
+      continue;
+    }
     int last_tenth = -1;
-    const Status uploaded = c.UploadSeries(id, role, dir, [&](const UploadProgress& p) {
-      const int tenth = p.files_total > 0 ? 10 * p.files_done / p.files_total : 10;
-      if (!tty && tenth == last_tenth) return;
-      last_tenth = tenth;
-      std::fprintf(stderr, tty ? "\r\033[Kuploading %s: %d/%d files, %s" : "uploading %s: %d/%d files, %s\n", r,
-                   p.files_done, p.files_total, Mib(p.bytes_sent).c_str());
-      std::fflush(stderr);
-    });
+    UploadProgress last{};
+    const Status uploaded = c.UploadSeries(
+        id, role, dir,
+        [&](const UploadProgress& p) {
+          last = p;
+          const int tenth = p.files_total > 0 ? 10 * p.files_done / p.files_total : 10;
+          if (!tty && tenth == last_tenth) return;
+          last_tenth = tenth;
+          std::fprintf(stderr, tty ? "\r\033[Kuploading %s: %d/%d files, %s" : "uploading %s: %d/%d files, %s\n", r,
+                       p.files_done, p.files_total, Mib(p.bytes_sent).c_str());
+          std::fflush(stderr);
+        },
+        !args.resume.empty());
     if (tty) std::fputc('\n', stderr);
     if (!uploaded.ok()) {
       Fail("submit", uploaded.error());
-      std::cerr << "(job " << id << " keeps what was stored; `fracrecon cancel " << id << "` discards it)\n";
+      std::cerr << "(job " << id << " keeps what was stored: `fracrecon submit --resume " << id
+                << "` with the same --fractured and --intact continues it; `fracrecon cancel " << id
+                << "` discards it)\n";
       return 1;
+    }
+    if (!args.resume.empty()) {
+      std::printf("%s: %d of %d files were on the server already (and %s of partial files)\n", r,
+                  last.files_already_stored, last.files_total, Mib(last.bytes_already_stored).c_str());
     }
     auto series = c.CommitSeries(id, role);
     if (!series.ok()) return Fail("submit", series.error());
     PrintSeries(*series);
   }
-  v1::StartJobRequest start;
-  start.set_job_id(id);
-  v1::Job started;
-  const grpc::Status start_status = c.stub().StartJob(c.Context().get(), start, &started);
-  if (!start_status.ok()) return Fail("submit", c.Describe(start_status, "starting job " + id));
-  std::printf("job %s %s\n", id.c_str(), std::string(JobStateText(started.state())).c_str());
-  std::fflush(stdout);
+  if (uploading) {
+    v1::StartJobRequest start;
+    start.set_job_id(id);
+    v1::Job started;
+    const grpc::Status start_status = c.stub().StartJob(c.Context().get(), start, &started);
+    if (!start_status.ok()) return Fail("submit", c.Describe(start_status, "starting job " + id));
+    std::printf("job %s %s\n", id.c_str(), std::string(JobStateText(started.state())).c_str());
+    std::fflush(stdout);
+  }
 
   EventPrinter printer;
   auto last = c.Watch(id, [&](const v1::JobEvent& e) { printer(e); });
@@ -316,6 +359,9 @@ void AddRemoteCommands(CLI::App& app, CommandContext& context) {
         ->check(CLI::ExistingDirectory);
     cmd->add_option("--out", args->out, "where to download the result directory (default: ./JOB_ID)");
     cmd->add_option("--name", args->name, "display name of the job (never a patient name)");
+    cmd->add_option("--resume", args->resume,
+                    "continue the job an interrupted submit made (j-...): files the server holds are not "
+                    "sent again, a partial file continues where it stopped");
     cmd->callback([args, &context] { context.exit_code = RunSubmit(*args); });
   }
   {

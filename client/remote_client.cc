@@ -172,7 +172,7 @@ Error RemoteClient::Describe(const grpc::Status& status, std::string_view what) 
 }
 
 Status RemoteClient::UploadSeries(const std::string& job_id, v1::SeriesRole role, const fs::path& dir,
-                                  const std::function<void(const UploadProgress&)>& progress) {
+                                  const std::function<void(const UploadProgress&)>& progress, bool resume) {
   const std::string r(RoleText(role));
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return MakeError(ErrorCode::kNotFound, r + " series: " + dir.string() + " is not a directory");
@@ -187,19 +187,49 @@ Status RemoteClient::UploadSeries(const std::string& job_id, v1::SeriesRole role
 
   std::set<std::string> used;
   std::map<std::string, fs::path> local_of;  // upload name -> local file, for messages
+  std::vector<std::string> names;
+  for (const fs::path& file : files) {
+    names.push_back(UploadName(file.filename().string(), used));
+    local_of[names.back()] = file;
+  }
   UploadProgress state{.files_done = 0, .files_total = static_cast<int>(files.size()), .bytes_sent = 0};
   v1::UploadSeriesResponse response;
-  auto context = Context(std::chrono::seconds(3600));
-  auto writer = stub_->UploadSeries(context.get(), &response);
+  std::unique_ptr<grpc::ClientContext> context;
+  std::unique_ptr<grpc::ClientWriter<v1::UploadSeriesRequest>> writer;
   bool broken = false;
+  int streamed = 0;
   std::string current;
-  for (const fs::path& file : files) {
-    FRACRECON_ASSIGN_OR_RETURN(std::string data, ReadWholeFile(file));
-    const std::string name = UploadName(file.filename().string(), used);
-    local_of[name] = file;
+  for (size_t i = 0; i < files.size() && !broken; ++i) {
+    const std::string& name = names[i];
     current = name;
+    FRACRECON_ASSIGN_OR_RETURN(std::string data, ReadWholeFile(files[i]));
     const std::string digest = Sha256Hex(data);
-    for (size_t at = 0; at < data.size() || at == 0; at += kChunkBytes) {
+    size_t start = 0;
+    if (resume) {
+      FRACRECON_ASSIGN_OR_RETURN(v1::QueryUploadResponse held, QueryUpload(job_id, role, name));
+      if (held.complete()) {
+        if (held.sha256() != digest) {
+          return MakeError(ErrorCode::kInconsistent,
+                           r + " series: " + files[i].string() + " differs from the copy the server already holds " +
+                               "(SHA-256 " + held.sha256().substr(0, 12) + "...): it changed since the first upload");
+        }
+        ++state.files_done;
+        ++state.files_already_stored;
+        if (progress) progress(state);
+        continue;
+      }
+      if (held.committed_size() > static_cast<int64_t>(data.size())) {
+        return MakeError(ErrorCode::kInconsistent, r + " series: the server holds more of " + files[i].string() +
+                                                       " than the file has: it changed since the first upload");
+      }
+      start = static_cast<size_t>(held.committed_size());
+      state.bytes_already_stored += held.committed_size();
+    }
+    if (!writer) {  // opened at the first file to send (a resumed series may have none)
+      context = Context(std::chrono::seconds(3600));
+      writer = stub_->UploadSeries(context.get(), &response);
+    }
+    for (size_t at = start; at < data.size() || at == start; at += kChunkBytes) {
       v1::UploadSeriesRequest request;
       request.set_job_id(job_id);
       request.set_role(role);
@@ -218,9 +248,11 @@ Status RemoteClient::UploadSeries(const std::string& job_id, v1::SeriesRole role
       if (request.finish_file()) break;
     }
     if (broken) break;
+    ++streamed;
     ++state.files_done;
     if (progress) progress(state);
   }
+  if (!writer) return {};  // everything was on the server already
   if (!broken) writer->WritesDone();
   const grpc::Status status = writer->Finish();
   if (!status.ok()) {
@@ -235,12 +267,24 @@ Status RemoteClient::UploadSeries(const std::string& job_id, v1::SeriesRole role
     return error;
   }
   if (broken) return MakeError(ErrorCode::kIo, "upload of the " + r + " series: the server closed the stream at " + current);
-  if (response.files_size() != static_cast<int>(files.size())) {
+  if (response.files_size() != streamed) {
     return MakeError(ErrorCode::kInconsistent, "upload of the " + r + " series: the server stored " +
-                                                   std::to_string(response.files_size()) + " of " +
-                                                   std::to_string(files.size()) + " files");
+                                                   std::to_string(response.files_size()) + " of the " +
+                                                   std::to_string(streamed) + " files sent");
   }
   return {};
+}
+
+Result<v1::QueryUploadResponse> RemoteClient::QueryUpload(const std::string& job_id, v1::SeriesRole role,
+                                                          const std::string& name) {
+  v1::QueryUploadRequest request;
+  request.set_job_id(job_id);
+  request.set_role(role);
+  request.set_file_name(name);
+  v1::QueryUploadResponse response;
+  const grpc::Status status = stub_->QueryUpload(Context().get(), request, &response);
+  if (!status.ok()) return Describe(status, "asking how much of " + name + " the server holds");
+  return response;
 }
 
 Result<v1::Series> RemoteClient::CommitSeries(const std::string& job_id, v1::SeriesRole role) {

@@ -36,6 +36,10 @@ struct UploadProgress {
   int files_done = 0;
   int files_total = 0;
   int64_t bytes_sent = 0;
+  // Resuming: files the server already held complete (and counted in
+  // files_done), and bytes of partial files it held (not sent again).
+  int files_already_stored = 0;
+  int64_t bytes_already_stored = 0;
 };
 
 struct FetchSummary {
@@ -57,9 +61,15 @@ class RemoteClient {
   Error Describe(const grpc::Status& status, std::string_view what) const;
 
   // Every regular file of `dir` (not hidden; not recursive) in one stream,
-  // 1 MiB per message, each file's SHA-256 with its last chunk.
+  // 1 MiB per message, each file's SHA-256 with its last chunk. With `resume`
+  // (an upload interrupted earlier), each file is first asked about
+  // (QueryUpload): one the server holds complete with the same SHA-256 is
+  // skipped, a partial one continues from where it stopped; a file whose
+  // digest differs from the server's copy is an error (it changed meanwhile).
   Status UploadSeries(const std::string& job_id, v1::SeriesRole role, const std::filesystem::path& dir,
-                      const std::function<void(const UploadProgress&)>& progress = {});
+                      const std::function<void(const UploadProgress&)>& progress = {}, bool resume = false);
+  Result<v1::QueryUploadResponse> QueryUpload(const std::string& job_id, v1::SeriesRole role,
+                                              const std::string& name);
   Result<v1::Series> CommitSeries(const std::string& job_id, v1::SeriesRole role);
   // Streams the job's events to `on_event` until the job ends; the last event.
   Result<v1::JobEvent> Watch(const std::string& job_id, const std::function<void(const v1::JobEvent&)>& on_event);

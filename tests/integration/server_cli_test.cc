@@ -6,6 +6,7 @@
 // unknown job and a series that is not DICOM each fail naming the problem.
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cstdio>
@@ -27,6 +28,7 @@
 #include "server/core/sqlite_job_store.h"
 #include "server/core/stages.h"
 #include "server/core/token_store.h"
+#include "fracrecon/v1/reconstruction.grpc.pb.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
@@ -168,6 +170,86 @@ TEST_F(ServerCliTest, SubmitRunsAPhantomJobAndDownloadsTheResultTheServerHolds) 
   EXPECT_NE(watch.output.find("succeeded"), std::string::npos) << watch.output;
   std::cout << "[ measure ] fracrecon submit + list/status/fetch "
             << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s\n";
+}
+
+// An interrupted submit, as the server saw it: the job exists, the first half
+// of the fractured files arrived whole and the next one half. `submit
+// --resume` sends only what the server lacks (the CLI's counts say so, and the
+// stored files are the case's, byte for byte), then the job runs as usual.
+TEST_F(ServerCliTest, SubmitResumeSendsOnlyWhatTheServerLacks) {
+  testing::TempDir case_dir("resume-case");
+  phantom::PhantomOptions phantom_options;
+  phantom_options.seed = 5;
+  phantom_options.fragments = 3;
+  phantom_options.size = phantom::PhantomSize::kSmall;
+  auto generated = phantom::GeneratePhantom(phantom_options);
+  ASSERT_TRUE(generated.ok()) << generated.error().ToString();
+  ASSERT_TRUE(phantom::WritePhantomCase(*generated, case_dir.path()).ok());
+  std::vector<fs::path> fractured;
+  for (const auto& e : fs::directory_iterator(case_dir / "fractured")) fractured.push_back(e.path());
+  std::sort(fractured.begin(), fractured.end());
+  const size_t whole = fractured.size() / 2;
+
+  auto stub = v1::Reconstruction::NewStub(grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
+  auto context = [&] {
+    auto c = std::make_unique<grpc::ClientContext>();
+    c->AddMetadata("authorization", "Bearer " + token_);
+    c->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    return c;
+  };
+  v1::CreateJobRequest create;
+  create.set_request_id("interrupted");
+  v1::Job job;
+  ASSERT_TRUE(stub->CreateJob(context().get(), create, &job).ok());
+  {
+    grpc::ClientContext upload_context;
+    upload_context.AddMetadata("authorization", "Bearer " + token_);
+    v1::UploadSeriesResponse response;
+    auto writer = stub->UploadSeries(&upload_context, &response);
+    for (size_t i = 0; i <= whole; ++i) {
+      const std::string data = ReadFile(fractured[i]);
+      v1::UploadSeriesRequest request;
+      request.set_job_id(job.job_id());
+      request.set_role(v1::SERIES_ROLE_FRACTURED);
+      request.set_file_name(fractured[i].filename().string());
+      request.set_data(i < whole ? data : data.substr(0, data.size() / 2));
+      if (i < whole) {
+        request.set_finish_file(true);
+        request.set_sha256(Sha256Hex(data));
+      }
+      ASSERT_TRUE(writer->Write(request));
+    }
+    writer->WritesDone();
+    ASSERT_TRUE(writer->Finish().ok());
+    ASSERT_EQ(response.files_size(), static_cast<int>(whole));
+  }
+
+  const fs::path out = case_dir / "out";
+  const CliRun resumed = Cli("submit --resume " + job.job_id() + " --server " + address_ + " --fractured " +
+                                 (case_dir / "fractured").string() + " --intact " + (case_dir / "intact").string() +
+                                 " --out " + out.string(),
+                             token_);
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+  EXPECT_NE(resumed.output.find("job " + job.job_id() + " resumed"), std::string::npos) << resumed.output;
+  EXPECT_NE(resumed.output.find("fractured: " + std::to_string(whole) + " of " + std::to_string(fractured.size()) +
+                                " files were on the server already"),
+            std::string::npos)
+      << resumed.output;
+  EXPECT_NE(resumed.output.find("intact: 0 of "), std::string::npos) << resumed.output;
+  EXPECT_NE(resumed.output.find("job " + job.job_id() + " succeeded"), std::string::npos) << resumed.output;
+  EXPECT_TRUE(fs::exists(out / "result.json")) << resumed.output;
+  for (const fs::path& local : fractured) {
+    const fs::path stored = dir_->path() / "jobs" / job.job_id() / "uploads" / "fractured" / local.filename();
+    ASSERT_TRUE(fs::exists(stored)) << stored;
+    EXPECT_EQ(Sha256Hex(ReadFile(stored)), Sha256Hex(ReadFile(local))) << local;
+  }
+  // Resuming a finished job only reports it (and fetches again).
+  const CliRun again = Cli("submit --resume " + job.job_id() + " --server " + address_ + " --fractured " +
+                               (case_dir / "fractured").string() + " --intact " + (case_dir / "intact").string() +
+                               " --out " + (case_dir / "again").string(),
+                           token_);
+  EXPECT_EQ(again.exit_code, 0) << again.output;
+  EXPECT_EQ(again.output.find("uploading"), std::string::npos) << again.output;
 }
 
 TEST_F(ServerCliTest, ErrorsNameTheProblem) {
