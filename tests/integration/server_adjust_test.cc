@@ -32,6 +32,7 @@
 #include "server/core/sqlite_job_store.h"
 #include "server/core/stages.h"
 #include "tests/integration/server_grpc_upload.h"
+#include "tests/integration/server_phantom_case.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
@@ -172,13 +173,8 @@ class ServerAdjustTest : public ::testing::Test {
 TEST_F(ServerAdjustTest, AdjustedFragmentIsANewRevisionAtTheGivenPoseAndTheOldOneStaysReadable) {
   const auto t0 = std::chrono::steady_clock::now();
   testing::TempDir case_dir("case");
-  phantom::PhantomOptions phantom_options;
-  phantom_options.seed = 3;
-  phantom_options.fragments = 4;
-  phantom_options.size = phantom::PhantomSize::kSmall;
-  auto generated = phantom::GeneratePhantom(phantom_options);
-  ASSERT_TRUE(generated.ok()) << generated.error().ToString();
-  ASSERT_TRUE(phantom::WritePhantomCase(*generated, case_dir.path()).ok());
+  const auto generated = testing::WriteSmallPhantomCase(case_dir.path(), 3, 4);
+  ASSERT_TRUE(generated);
 
   v1::CreateJobRequest create;
   create.set_request_id("adjust-1");

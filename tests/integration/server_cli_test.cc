@@ -29,6 +29,7 @@
 #include "server/core/stages.h"
 #include "server/core/token_store.h"
 #include "fracrecon/v1/reconstruction.grpc.pb.h"
+#include "tests/integration/server_phantom_case.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
@@ -96,13 +97,8 @@ class ServerCliTest : public ::testing::Test {
 TEST_F(ServerCliTest, SubmitRunsAPhantomJobAndDownloadsTheResultTheServerHolds) {
   const auto t0 = std::chrono::steady_clock::now();
   testing::TempDir case_dir("case");
-  phantom::PhantomOptions phantom_options;
-  phantom_options.seed = 3;
-  phantom_options.fragments = 4;
-  phantom_options.size = phantom::PhantomSize::kSmall;
-  auto generated = phantom::GeneratePhantom(phantom_options);
-  ASSERT_TRUE(generated.ok()) << generated.error().ToString();
-  ASSERT_TRUE(phantom::WritePhantomCase(*generated, case_dir.path()).ok());
+  const auto generated = testing::WriteSmallPhantomCase(case_dir.path(), 3, 4);
+  ASSERT_TRUE(generated);
   testing::TempDir out_root("out");
   const fs::path out = out_root / "result";
 
@@ -178,13 +174,8 @@ TEST_F(ServerCliTest, SubmitRunsAPhantomJobAndDownloadsTheResultTheServerHolds) 
 // stored files are the case's, byte for byte), then the job runs as usual.
 TEST_F(ServerCliTest, SubmitResumeSendsOnlyWhatTheServerLacks) {
   testing::TempDir case_dir("resume-case");
-  phantom::PhantomOptions phantom_options;
-  phantom_options.seed = 5;
-  phantom_options.fragments = 3;
-  phantom_options.size = phantom::PhantomSize::kSmall;
-  auto generated = phantom::GeneratePhantom(phantom_options);
-  ASSERT_TRUE(generated.ok()) << generated.error().ToString();
-  ASSERT_TRUE(phantom::WritePhantomCase(*generated, case_dir.path()).ok());
+  const auto generated = testing::WriteSmallPhantomCase(case_dir.path(), 5, 3);
+  ASSERT_TRUE(generated);
   std::vector<fs::path> fractured;
   for (const auto& e : fs::directory_iterator(case_dir / "fractured")) fractured.push_back(e.path());
   std::sort(fractured.begin(), fractured.end());

@@ -26,6 +26,7 @@
 #include "server/core/sha256.h"
 #include "server/core/sqlite_job_store.h"
 #include "server/core/stages.h"
+#include "tests/integration/server_phantom_case.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
@@ -111,13 +112,8 @@ std::vector<fs::path> SortedFiles(const fs::path& dir) {
 TEST_F(ServerGrpcTest, FullJobReconstructsAPhantomCaseAsTheLocalPipelineDoes) {
   const auto t0 = std::chrono::steady_clock::now();
   testing::TempDir case_dir("case");
-  phantom::PhantomOptions phantom_options;
-  phantom_options.seed = 3;
-  phantom_options.fragments = 4;
-  phantom_options.size = phantom::PhantomSize::kSmall;
-  auto generated = phantom::GeneratePhantom(phantom_options);
-  ASSERT_TRUE(generated.ok()) << generated.error().ToString();
-  ASSERT_TRUE(phantom::WritePhantomCase(*generated, case_dir.path()).ok());
+  const auto generated = testing::WriteSmallPhantomCase(case_dir.path(), 3, 4);
+  ASSERT_TRUE(generated);
   const std::vector<fs::path> files = SortedFiles(case_dir / "fractured");
   const std::vector<fs::path> intact_files = SortedFiles(case_dir / "intact");
   const int slices = generated->fractured_ct.geometry.size.z();

@@ -34,6 +34,7 @@
 #include "server/core/sha256.h"
 #include "tests/integration/server_process.h"
 #include "tests/integration/server_grpc_upload.h"
+#include "tests/integration/server_phantom_case.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
@@ -143,14 +144,9 @@ v1::JobEvent RunJob(v1::Reconstruction::Stub& stub, const std::string& job_id) {
 
 TEST(ServerPhi, MarkedPatientNameAndIdAppearInNoLogMetricRecordOrResult) {
   TempDir dir("phi");
-  phantom::PhantomOptions phantom_options;
-  phantom_options.seed = 3;
-  phantom_options.fragments = 4;
-  phantom_options.size = phantom::PhantomSize::kSmall;
-  auto generated = phantom::GeneratePhantom(phantom_options);
-  ASSERT_TRUE(generated.ok()) << generated.error().ToString();
   const fs::path case_dir = dir / "case";
-  ASSERT_TRUE(phantom::WritePhantomCase(*generated, case_dir).ok());
+  const auto generated = testing::WriteSmallPhantomCase(case_dir, 3, 4);
+  ASSERT_TRUE(generated);
   for (const char* role : {"fractured", "intact"}) {
     for (const fs::path& f : SortedFiles(case_dir / role)) ASSERT_NO_FATAL_FAILURE(MarkPatient(f));
   }

@@ -34,6 +34,7 @@
 #include "server/core/sha256.h"
 #include "server/core/sqlite_job_store.h"
 #include "tests/integration/server_process.h"
+#include "tests/integration/server_phantom_case.h"
 #include "tests/integration/server_test_fixtures.h"
 #include "tests/test_support.h"
 
@@ -189,14 +190,9 @@ TEST(ServerRestart, SigkillDuringIngestAndJobLosesNothingAndTheJobResumesToTheSa
 
   // The phantom case of the other server tests.
   TempDir dir("restart");
-  phantom::PhantomOptions phantom_options;
-  phantom_options.seed = 3;
-  phantom_options.fragments = 4;
-  phantom_options.size = phantom::PhantomSize::kSmall;
-  auto generated = phantom::GeneratePhantom(phantom_options);
-  ASSERT_TRUE(generated.ok()) << generated.error().ToString();
   const fs::path case_dir = dir / "case";
-  ASSERT_TRUE(phantom::WritePhantomCase(*generated, case_dir).ok());
+  const auto generated = testing::WriteSmallPhantomCase(case_dir, 3, 4);
+  ASSERT_TRUE(generated);
   std::vector<Upload> uploads;
   for (const auto& [role, role_name] : {std::pair{v1::SERIES_ROLE_FRACTURED, std::string("fractured")},
                                         std::pair{v1::SERIES_ROLE_INTACT, std::string("intact")}}) {
