@@ -33,6 +33,7 @@ struct ReconstructArgs {
   bool no_curvature_acceleration = false;
   std::string initial_poses;  // JSON file, fracrecon.poses/v1
   double sensitivity = segment::SegmentOptions{}.sensitivity;
+  double surface_edge_voxels = surface::LabelSurfaceOptions{}.target_edge_voxels;
 };
 
 // Terminal progress: one line per new message (or per 10 % step), with the
@@ -150,6 +151,7 @@ int RunReconstruct(const ReconstructArgs& args) {
                                        .intact_series_uid = args.intact_series};
   pipeline::ReconstructOptions options;
   options.segment.segment.sensitivity = args.sensitivity;
+  options.segment.surface.target_edge_voxels = args.surface_edge_voxels;
   options.mirror_intact = !args.no_mirror;
   options.seed = args.seed;
   options.base_fragment = args.base;
@@ -207,6 +209,13 @@ void AddReconstructCommand(CLI::App& app, CommandContext& context) {
                 "solver without the curvature-histogram biased sampling and pair gate (for timing comparisons)");
   cmd->add_option("--sensitivity", args->sensitivity, "segmentation: how readily uncertain voxels join bone, (0, 1]")
       ->check(CLI::Range(0.01, 1.0));
+  // The template's density follows it (and with it the solver's work: the
+  // spin-image sampling distance is 1.5 x the template's mean edge), which is
+  // how bench/run --scaling sweeps solve time against template points.
+  cmd->add_option("--surface-edge-voxels", args->surface_edge_voxels,
+                  "surfaces (fragments and template): decimate to this mean edge length, in voxels (finer = more "
+                  "template points; below ~0.7 the marching-cubes mesh is kept as it is)")
+      ->check(CLI::Range(0.3, 5.0));
   cmd->callback([args, &context] { context.exit_code = RunReconstruct(*args); });
 }
 
