@@ -7,11 +7,28 @@
 //
 // Second mode, the solver alone on a reconstructed phantom case's segmented
 // and classified surfaces (no segmentation re-run):
-//   bench_solve --resolve CASE_DIR RESULT_DIR OUT_DIR [--no-validation]
+//   bench_solve --resolve CASE_DIR RESULT_DIR OUT_DIR [--no-validation] [--whole-base] [--fixed-thresholds]
+//               [--distal MM] [--threshold-scale K] [--refuse-ambiguous-template]
+//               [--template-ambiguity-ratio R]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
 // ("summary ... le1 le2 wrong unplaced notfound").
+//
+// Third mode, the solver alone on a phantom case's TRUE fragment surfaces and
+// classes (no segmentation or classification error; docs/decisions/0012):
+//   bench_solve --truth CASE_DIR INTACT_STL [--oracle] [--no-validation] [--whole-base]
+//               [--fixed-thresholds] [--keep-bias] [--distal MM] [--threshold-scale K]
+//               [--refuse-ambiguous-template] [--template-ambiguity-ratio R]
+// INTACT_STL is the intact tibia in the intact scan frame (a reconstruct's
+// intact/tibia.stl). --oracle gives every fragment its true pose as the
+// initial pose (the oracle floor: what the staged test and the refinement
+// reach from the truth). --whole-base and --fixed-thresholds switch off the
+// distal template fit and the residual-scaled thresholds (the pre-0012 solver).
+// The intact surface's segmentation bias against the truth surfaces is taken
+// off it first (--keep-bias: not). Prints one line per fragment, the
+// template's residuals and its distance from the phantom's own distal mirror
+// fit, and a "summary" line.
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -21,7 +38,11 @@
 #include <string>
 
 #include "engine/evaluate/evaluate.h"
+#include "engine/evaluate/fragment_metrics.h"
+#include "engine/io/mesh_io.h"
+#include "engine/io/truth_io.h"
 #include "engine/pipeline/reconstruct.h"
+#include "engine/solve/kd_tree.h"
 #include "engine/solve/solve.h"
 #include "tests/unit/solve/synthetic_fracture.h"
 
@@ -29,8 +50,33 @@ using namespace fracrecon;
 
 namespace {
 
+struct ModeFlags {
+  bool oracle = false;
+  bool validation = true;
+  bool whole_base = false;
+  bool fixed_thresholds = false;
+  bool keep_bias = false;
+  double distal_mm = -1.0;        // --distal MM (default: SolveOptions')
+  double threshold_scale = -1.0;  // --threshold-scale K
+  bool refuse_ambiguous = false;  // --refuse-ambiguous-template
+  double ambiguity_ratio = -1.0;  // --template-ambiguity-ratio R
+};
+
+void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
+  if (!flags.validation) {
+    options.pose_validation = false;
+    options.symmetry_probe = false;
+  }
+  if (flags.distal_mm >= 0) options.template_distal_length_mm = flags.distal_mm;
+  if (flags.threshold_scale >= 0) options.residual_threshold_scale = flags.threshold_scale;
+  if (flags.whole_base) options.template_distal_length_mm = 0.0;
+  if (flags.fixed_thresholds) options.residual_threshold_scale = 0.0;
+  options.refuse_on_ambiguous_template = flags.refuse_ambiguous;
+  if (flags.ambiguity_ratio >= 1.0) options.template_ambiguity_ratio = flags.ambiguity_ratio;
+}
+
 int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& source,
-            const std::filesystem::path& out, bool validation) {
+            const std::filesystem::path& out, const ModeFlags& flags) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (fs::absolute(source) != fs::absolute(out)) {
@@ -44,10 +90,7 @@ int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& 
   pipeline::CaseState state;
   pipeline::ReconstructOptions options;
   options.engine_version = "bench_solve";
-  if (!validation) {
-    options.solve.pose_validation = false;
-    options.solve.symmetry_probe = false;
-  }
+  ApplyFlags(flags, options.solve);
   for (const Status& st : {pipeline::LoadSegmentArtifacts(out, state), pipeline::LoadClassifyArtifacts(out, state),
                            pipeline::RunSolveStage(options, state, out), pipeline::RunAnalyzeStage(options, state, out)}) {
     if (!st.ok()) {
@@ -85,16 +128,236 @@ int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& 
       ++mid;
     }
   }
-  std::printf("summary %s le1 %d le2 %d mid %d wrong %d unplaced %d notfound %d\n", case_dir.filename().c_str(), le1,
-              le1 + le2, mid, wrong, unplaced, notfound);
+  const solve::TemplateSolveResult& tr = state.solution->template_result;
+  std::printf(
+      "summary %s le1 %d le2 %d mid %d wrong %d unplaced %d notfound %d residual %.3f distal %.3f "
+      "thresholds %.2f/%.2f/%.2f solve_s %.2f\n",
+      case_dir.filename().c_str(), le1, le1 + le2, mid, wrong, unplaced, notfound, tr.residual_mean_mm,
+      tr.distal_residual_mean_mm, tr.stage_thresholds_mm[0], tr.stage_thresholds_mm[1],
+      tr.stage_thresholds_mm[2], state.solution->total_seconds);
+  return 0;
+}
+
+int SolveTruth(const std::filesystem::path& case_dir, const std::filesystem::path& intact_stl,
+               const ModeFlags& flags) {
+  const auto truth = io::ReadTruth(case_dir / "truth.json");
+  if (!truth.ok()) {
+    std::fprintf(stderr, "%s\n", truth.error().ToString().c_str());
+    return 1;
+  }
+  const auto intact = io::ReadStl(intact_stl);
+  if (!intact.ok()) {
+    std::fprintf(stderr, "%s\n", intact.error().ToString().c_str());
+    return 1;
+  }
+  solve::SolveInput input;
+  input.intact = *intact;
+  input.seed = 1;
+  std::vector<const io::TruthFragment*> truth_of;  // per input.fragments entry
+  for (const io::TruthFragment& t : truth->fragments) {
+    if (t.missing) continue;
+    const auto ply = io::ReadPly(case_dir / t.classes);
+    if (!ply.ok()) {
+      std::fprintf(stderr, "%s\n", ply.error().ToString().c_str());
+      return 1;
+    }
+    solve::FragmentInput f;
+    f.id = t.id;
+    f.mesh = ply->mesh;
+    f.outer_faces.resize(ply->face_values.size());
+    // Truth classes: 0 periosteal, 1 fracture, 2 articular; outer = not fracture.
+    for (size_t i = 0; i < ply->face_values.size(); ++i) f.outer_faces[i] = ply->face_values[i] != 1 ? 1 : 0;
+    if (t.id == truth->base_fragment) {
+      input.base = std::move(f);
+      continue;
+    }
+    if (flags.oracle) f.initial_pose = t.transform;
+    input.fragments.push_back(std::move(f));
+    truth_of.push_back(&t);
+  }
+  // The intact surface is segmented from CT, the fragments here are the exact
+  // truth surfaces: a segmentation that puts the surface a little outside (or
+  // inside) the true one would look like a thicker contralateral bone and
+  // pull the template along the tapering shaft. In the pipeline both sides are
+  // segmented alike, so that bias cancels; here it is measured on the base at
+  // the truth's template pose (mean signed distance of the base's outer
+  // vertices along their normals) and taken off the intact surface, along its
+  // normals, unless --keep-bias.
+  // Both maps below include the mirror (a reflection), so they are matrices.
+  const Eigen::Matrix4d& truth_m = truth->intact_to_fractured;
+  const auto apply = [](const Eigen::Matrix4d& m, const Eigen::Vector3d& p) -> Eigen::Vector3d {
+    return m.topLeftCorner<3, 3>() * p + m.topRightCorner<3, 1>();
+  };
+  const auto base_offset = [&](const Eigen::Matrix4d& m) {
+    const Mesh outer = solve::SubmeshOfFaces(input.base.mesh, input.base.outer_faces);
+    const Vertices normals = VertexNormals(outer);
+    Vertices placed(input.intact.VertexCount(), 3);
+    for (int v = 0; v < input.intact.VertexCount(); ++v) {
+      placed.row(v) = apply(m, input.intact.vertices.row(v).transpose()).transpose();
+    }
+    const solve::KdTree tree(placed);
+    double sum = 0.0, signed_sum = 0.0;
+    for (int v = 0; v < outer.VertexCount(); ++v) {
+      const Eigen::Vector3d p = outer.vertices.row(v).transpose();
+      const auto [j, d2] = tree.Nearest(p);
+      sum += std::sqrt(d2);
+      signed_sum += (p - placed.row(j).transpose()).dot(normals.row(v).transpose());
+    }
+    return std::pair<double, double>{sum / outer.VertexCount(), signed_sum / outer.VertexCount()};
+  };
+  const double template_bias_mm = base_offset(truth_m).second;
+  // The same segmentation's bias on the fractured side, where the truth is
+  // exact: the reconstruct's own base surface (RESULT_DIR/fragments/<base>.stl
+  // beside RESULT_DIR/intact/) against the true base. When present, this is
+  // what is taken off: the rest of template_bias_mm is the two legs' own
+  // difference in thickness, which the solver must live with.
+  double bias_mm = template_bias_mm;
+  const std::filesystem::path segmented_base =
+      intact_stl.parent_path().parent_path() / "fragments" / (truth->base_fragment + ".stl");
+  if (std::filesystem::exists(segmented_base)) {
+    const auto seg = io::ReadStl(segmented_base);
+    if (seg.ok()) {
+      const Mesh outer = solve::SubmeshOfFaces(input.base.mesh, input.base.outer_faces);
+      const Vertices normals = VertexNormals(outer);
+      const solve::KdTree tree(seg->vertices);
+      double signed_sum = 0.0;
+      for (int v = 0; v < outer.VertexCount(); ++v) {
+        const Eigen::Vector3d p = outer.vertices.row(v).transpose();
+        signed_sum +=
+            (p - seg->vertices.row(tree.Nearest(p).first).transpose()).dot(normals.row(v).transpose());
+      }
+      bias_mm = signed_sum / outer.VertexCount();
+    }
+  }
+  std::printf("truth base vs template at the truth pose %+.3f mm, vs the segmented base %+.3f mm\n",
+              template_bias_mm, bias_mm);
+  if (!flags.keep_bias) {
+    const Vertices n = VertexNormals(input.intact);
+    input.intact.vertices += bias_mm * n;
+  }
+  std::printf("intact surface bias against the truth surfaces %+.3f mm (%s)\n", bias_mm,
+              flags.keep_bias ? "kept" : "taken off");
+  solve::SolveOptions options;
+  ApplyFlags(flags, options);
+  const auto r = solve::Solve(input, options);
+  if (!r.ok()) {
+    std::fprintf(stderr, "%s\n", r.error().ToString().c_str());
+    return 1;
+  }
+  const solve::TemplateSolveResult& tr = r->template_result;
+  // The template against the phantom's own mirror fit (its distal 25-90 mm),
+  // over the template vertices in the distal 60 mm of the fractured frame:
+  // how far the solver's template sits from where the truth put it there.
+  const Eigen::Matrix4d& solver_m = tr.intact_to_fractured;
+  double z_min = 1e300;
+  for (int v = 0; v < input.intact.VertexCount(); ++v) {
+    z_min = std::min(z_min, apply(truth_m, input.intact.vertices.row(v).transpose()).z());
+  }
+  double distal_sum = 0.0;
+  Eigen::Vector3d distal_shift = Eigen::Vector3d::Zero();
+  int distal_n = 0;
+  for (int v = 0; v < input.intact.VertexCount(); ++v) {
+    const Eigen::Vector3d p = input.intact.vertices.row(v).transpose();
+    const Eigen::Vector3d q = apply(truth_m, p);
+    if (q.z() > z_min + 60.0) continue;
+    distal_sum += (apply(solver_m, p) - q).norm();
+    distal_shift += apply(solver_m, p) - q;
+    ++distal_n;
+  }
+  if (distal_n > 0) distal_shift /= distal_n;
+  std::printf(
+      "template displacement from the truth's (distal 60 mm, fractured frame LPS): %+.2f %+.2f %+.2f mm\n",
+      distal_shift.x(), distal_shift.y(), distal_shift.z());
+  const double template_distal_mm = distal_n > 0 ? distal_sum / distal_n : -1.0;
+  std::printf(
+      "template: %s, residual %.3f mm (whole-base fit %.3f mm; distal set %.3f mm, %d points, fit %s%s), "
+      "whole-base nearest %.3f mm, γ %.3f mm, stage thresholds %.2f/%.2f/%.2f mm; vs the phantom's distal "
+      "mirror fit %.3f mm\n",
+      tr.coarse_method.c_str(), tr.residual_mean_mm, tr.whole_base_residual_mean_mm,
+      tr.distal_residual_mean_mm, tr.distal_points, tr.distal_fit ? "kept" : "not kept",
+      tr.distal_note.c_str(), tr.residual_point_mean_mm, tr.gamma_mm, tr.stage_thresholds_mm[0],
+      tr.stage_thresholds_mm[1], tr.stage_thresholds_mm[2], template_distal_mm);
+  // The base against the template at the truth's pose and at the solver's: a
+  // fit better at the solver's pose than at the truth's is limited by the
+  // data (asymmetry), not by the search.
+  for (const auto& [name, m] :
+       {std::pair<const char*, const Eigen::Matrix4d*>{"truth", &truth_m}, {"solver", &solver_m}}) {
+    const auto [nearest, signed_mm] = base_offset(*m);
+    std::printf("  base outer vs template at the %s pose: nearest %.3f mm, signed %+.3f mm\n", name, nearest,
+                signed_mm);
+  }
+  for (const solve::TemplateCandidateFit& c : tr.candidates) {
+    std::printf(
+        "  template candidate %-15s stage %d error %.3f mm, distal RMS %.3f mm, %.1f mm from the chosen\n",
+        c.method.c_str(), c.rank, c.staged_error_mm, c.distal_rms_mm, c.distance_mm);
+  }
+  if (!tr.ambiguity_note.empty()) std::printf("  template ambiguous: %s\n", tr.ambiguity_note.c_str());
+  int n = 0, le1 = 0, le2 = 0, le5 = 0, wrong = 0, unplaced = 0, small = 0;
+  for (size_t k = 0; k < input.fragments.size(); ++k) {
+    const solve::FragmentSolveResult& f = r->fragments[k];
+    const io::TruthFragment& t = *truth_of[k];
+    const bool tiny = t.volume_mm3 < 200.0;
+    small += tiny ? 1 : 0;
+    ++n;
+    if (f.status != solve::FragmentStatus::kPlaced) {
+      ++unplaced;
+      std::printf("  %-4s %8.0f mm3 unplaced  %s\n", t.id.c_str(), t.volume_mm3, f.why_unplaced.c_str());
+      continue;
+    }
+    const double tre =
+        evaluate::TargetRegistrationError(input.fragments[k].mesh.vertices, f.transform, t.transform).mean_mm;
+    const double rot = evaluate::RotationErrorDeg(f.transform, t.transform);
+    le1 += tre <= 1.0 ? 1 : 0;
+    le2 += tre <= 2.0 ? 1 : 0;
+    le5 += tre <= 5.0 ? 1 : 0;
+    wrong += tre > 5.0 ? 1 : 0;
+    std::printf("  %-4s %8.0f mm3 placed    tre %7.3f rot %6.2f  stage errors %.2f/%.2f/%.2f%s  [%s]\n",
+                t.id.c_str(), t.volume_mm3, tre, rot, f.stage_errors_mm[0], f.stage_errors_mm[1],
+                f.stage_errors_mm[2], f.from_initial_pose ? " (initial pose)" : "",
+                f.validation_note.c_str());
+  }
+  std::printf(
+      "summary %s%s n %d le1 %d le2 %d le5 %d wrong %d unplaced %d small %d residual %.3f distal %.3f "
+      "template_vs_truth %.3f solve_s %.2f global_err %.3f\n",
+      case_dir.filename().c_str(), flags.oracle ? " oracle" : "", n, le1, le2, le5, wrong, unplaced, small,
+      tr.residual_mean_mm, tr.distal_residual_mean_mm, template_distal_mm, r->total_seconds,
+      r->global_alignment_error_mm);
   return 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc >= 5 && std::strcmp(argv[1], "--resolve") == 0) {
-    return Resolve(argv[2], argv[3], argv[4], !(argc > 5 && std::strcmp(argv[5], "--no-validation") == 0));
+  const bool resolve = argc >= 5 && std::strcmp(argv[1], "--resolve") == 0;
+  const bool truth = argc >= 4 && std::strcmp(argv[1], "--truth") == 0;
+  if (resolve || truth) {
+    ModeFlags flags;
+    for (int i = resolve ? 5 : 4; i < argc; ++i) {
+      const std::string a = argv[i];
+      if (a == "--oracle" && truth)
+        flags.oracle = true;
+      else if (a == "--no-validation")
+        flags.validation = false;
+      else if (a == "--whole-base")
+        flags.whole_base = true;
+      else if (a == "--fixed-thresholds")
+        flags.fixed_thresholds = true;
+      else if (a == "--keep-bias" && truth)
+        flags.keep_bias = true;
+      else if (a == "--distal" && i + 1 < argc)
+        flags.distal_mm = std::atof(argv[++i]);
+      else if (a == "--threshold-scale" && i + 1 < argc)
+        flags.threshold_scale = std::atof(argv[++i]);
+      else if (a == "--refuse-ambiguous-template")
+        flags.refuse_ambiguous = true;
+      else if (a == "--template-ambiguity-ratio" && i + 1 < argc)
+        flags.ambiguity_ratio = std::atof(argv[++i]);
+      else {
+        std::fprintf(stderr, "bench_solve %s: unknown flag %s\n", argv[1], a.c_str());
+        return 2;
+      }
+    }
+    return resolve ? Resolve(argv[2], argv[3], argv[4], flags) : SolveTruth(argv[2], argv[3], flags);
   }
   const int subdivisions = argc > 1 ? std::atoi(argv[1]) : 5;
   const int seeds = argc > 2 ? std::atoi(argv[2]) : 5;

@@ -354,6 +354,10 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   ta.placement.staged.validation = nullptr;
   ta.refine = {.max_iterations = 60, .max_correspondence_distance_mm = options.template_icp_distance_gamma * g};
   ta.residual_gate_mm = options.template_icp_distance_gamma * g;
+  ta.fracture_points = &p.base.fracture_samples.points;
+  ta.distal_length_mm = options.template_distal_length_mm;
+  ta.ambiguity_distance_mm = options.template_ambiguity_distance_mm;
+  ta.ambiguity_ratio = options.template_ambiguity_ratio;
   FRACRECON_ASSIGN_OR_RETURN(const TemplateAlignment alignment,
                              AlignTemplateToBase(tm, p.base.model, ta, progress.Sub(0.3, 0.4)));
   const RigidTransform base_pose = alignment.base_to_template;
@@ -365,11 +369,33 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   tr.residual_rms_mm = alignment.residual.rms_distance_mm;
   tr.residual_inlier_fraction = alignment.residual.inlier_fraction;
   tr.residual_point_mean_mm = alignment.residual_point_mean_mm;
-  tr.icp_iterations = alignment.refine.iterations;
-  tr.icp_stop_reason = std::string(IcpStopReasonName(alignment.refine.stop_reason));
+  const IcpResult& final_icp = alignment.distal_fit ? alignment.distal_refine : alignment.refine;
+  tr.icp_iterations = final_icp.iterations;
+  tr.icp_stop_reason = std::string(IcpStopReasonName(final_icp.stop_reason));
+  tr.distal_fit = alignment.distal_fit;
+  tr.distal_points = alignment.distal_points;
+  tr.distal_note = alignment.distal_note;
+  tr.distal_residual_mean_mm = alignment.distal_residual.mean_abs_distance_mm;
+  tr.whole_base_residual_mean_mm = alignment.whole_base_residual.mean_abs_distance_mm;
+  tr.candidates = alignment.candidates;
+  tr.ambiguity_note = alignment.ambiguity_note;
+  if (!tr.ambiguity_note.empty()) spdlog::warn("solve: template pose ambiguous: {}", tr.ambiguity_note);
+  // Residual-scaled thresholds: a contralateral template that fits the base
+  // near the fracture only to r mm cannot be asked to fit a fragment to γ.
+  const double t3 = options.stage_thresholds_gamma[2] * g;
+  tr.threshold_scale = t3 > 0 && tr.ambiguity_note.empty()
+                           ? std::clamp(options.residual_threshold_scale * tr.distal_residual_mean_mm / t3,
+                                        1.0, std::max(1.0, options.max_threshold_scale))
+                           : 1.0;
+  for (size_t s = 0; s < 3; ++s) po.staged.thresholds_mm[s] *= tr.threshold_scale;
+  po.staged.validation_options.slide_gate_mm = 2.0 * po.staged.thresholds_mm[2];
+  tr.stage_thresholds_mm = po.staged.thresholds_mm;
   result.timings.push_back({"template_alignment", Since(t0)});
-  spdlog::debug("solve: template on base by {}: residual {:.3f} mm (γ {:.3f} mm)", tr.coarse_method,
-                tr.residual_mean_mm, g);
+  spdlog::debug(
+      "solve: template on base by {}: residual {:.3f} mm, distal {:.3f} mm ({} samples{}{}), γ {:.3f} mm, "
+      "thresholds ×{:.2f}",
+      tr.coarse_method, tr.residual_mean_mm, tr.distal_residual_mean_mm, tr.distal_points,
+      tr.distal_fit ? "" : ", not kept: ", tr.distal_note, g, tr.threshold_scale);
 
   result.base.id = input.base.id;
   result.base.status = FragmentStatus::kBase;
@@ -404,6 +430,10 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
     r.descriptor_points = f.model.descriptor_points.size();
     if (!f.usable) {
       r.why_unplaced = f.why;
+      continue;
+    }
+    if (options.refuse_on_ambiguous_template && !tr.ambiguity_note.empty() && !in.fix_pose) {
+      r.why_unplaced = "template pose ambiguous: " + tr.ambiguity_note;
       continue;
     }
     const PoseValidationInput validation{.body = &f.body_samples, .fracture = &f.fracture_samples, .neighbours = neighbours};

@@ -87,6 +87,32 @@ struct SolveOptions {
   std::array<double, 3> template_stage_thresholds_gamma = {8.0, 4.0, 2.0};
   double template_min_inlier_fraction = 0.6;
   double template_icp_distance_gamma = 3.0;
+  // Distal template fit: after the whole-base ICP, the template is fitted
+  // again on the base's outer surface within this distance of its fracture
+  // surface, where the fragments belong (docs/decisions/0012). 0 = whole base. [0, inf)
+  double template_distal_length_mm = 25.0;
+  // The template's pose is ambiguous when another coarse candidate ends more
+  // than this far away (mean displacement of the distal samples) and fits them
+  // within the ratio of the chosen one's RMS (reported; see below). (0, inf), [1, inf)
+  double template_ambiguity_distance_mm = 5.0;
+  double template_ambiguity_ratio = 1.1;
+  // Residual-scaled staged thresholds: the fragments' thresholds are
+  // stage_thresholds_gamma · γ_eff with γ_eff = max(γ, k · r / t_3), where r is
+  // the template's residual on the distal fit samples (mean |point-to-plane|),
+  // k = residual_threshold_scale and t_3 = stage_thresholds_gamma[2]: a
+  // fragment may fit the template k times worse than the base does. γ_eff is
+  // capped at max_threshold_scale · γ. k = 0 keeps the fixed thresholds.
+  // k [0, inf), cap [1, inf)
+  // Not loosened when the template's pose is ambiguous (another coarse
+  // candidate far away fits the distal base about as well): then the fit is
+  // not known to be right, and looser thresholds only help a wrong one.
+  double residual_threshold_scale = 3.0;
+  double max_threshold_scale = 2.0;
+  // true: every fragment is left unplaced ("template pose ambiguous") when the
+  // template's pose is ambiguous; false: reported only (TemplateSolveResult::
+  // ambiguity_note). Off by default: on the parametric phantom it also refuses
+  // correct placements (docs/decisions/0012).
+  bool refuse_on_ambiguous_template = false;
   // Occupied regions.
   double occupancy_radius_gamma = 2.0;    // 2γ (the paper): template descriptors this near are not matched
   // Template points this near a placed fragment are "claimed": ICP ignores
@@ -178,6 +204,20 @@ struct TemplateSolveResult {
   double residual_rms_mm = 0.0;
   double residual_inlier_fraction = 0.0;
   double residual_point_mean_mm = 0.0; // nearest-vertex, all base outer vertices
+  // The distal fit (SolveOptions::template_distal_length_mm): whether it was
+  // kept, its samples, their residual at the final pose (the r of the
+  // residual-scaled thresholds), and the whole base's residual at the
+  // whole-base pose (for comparison).
+  bool distal_fit = false;
+  int distal_points = 0;
+  std::string distal_note;
+  double distal_residual_mean_mm = 0.0;
+  double whole_base_residual_mean_mm = 0.0;
+  std::vector<TemplateCandidateFit> candidates;  // the refined coarse candidates (distal fit)
+  std::string ambiguity_note;                    // another coarse candidate fits about as well, far away
+  // The fragments' staged thresholds (mm) and γ_eff / γ.
+  std::array<double, 3> stage_thresholds_mm = {0, 0, 0};
+  double threshold_scale = 1.0;
   int icp_iterations = 0;
   std::string icp_stop_reason;
 };

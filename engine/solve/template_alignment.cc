@@ -1,6 +1,8 @@
 #include "engine/solve/template_alignment.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -36,6 +38,22 @@ std::vector<RigidTransform> PrincipalAxesPoses(const OrientedPoints& base, const
     poses.push_back(t);
   }
   return poses;
+}
+
+// The base's outer samples within distal_length_mm of its fracture surface
+// (none when either is not given).
+OrientedPoints DistalSamples(const OrientedPoints& samples, const TemplateAlignmentOptions& options) {
+  if (!(options.distal_length_mm > 0) || options.fracture_points == nullptr ||
+      options.fracture_points->rows() == 0) {
+    return {};
+  }
+  const KdTree fracture(*options.fracture_points);
+  const double limit2 = options.distal_length_mm * options.distal_length_mm;
+  std::vector<int> near;
+  for (int i = 0; i < samples.size(); ++i) {
+    if (fracture.Nearest(samples.points.row(i).transpose()).second <= limit2) near.push_back(i);
+  }
+  return SelectPoints(samples, near);
 }
 
 }  // namespace
@@ -89,13 +107,83 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
     const auto& b = candidates[best].outcome;
     if (rank(a) > rank(b) || (rank(a) == rank(b) && last_error(a) < last_error(b))) best = i;
   }
-  const Candidate& chosen = candidates[best];
+  // The candidate is chosen on the whole base (as without the distal fit):
+  // choosing by the distal fit was tried and flips the template by 180° about
+  // the shaft on the parametric phantom, whose shaft near the fracture is
+  // nearly two-fold symmetric (docs/decisions/0012). The other candidates of
+  // the same rank are refined too, for the record and to say when the
+  // template's pose is ambiguous.
+  const OrientedPoints distal = DistalSamples(base.samples, options);
+  out.distal_points = distal.size();
+  const bool distal_usable = distal.size() >= std::max(12, options.min_distal_points);
+  if (options.distal_length_mm > 0 && distal.size() > 0 && !distal_usable) {
+    out.distal_note = "too few outer samples near the fracture (" + std::to_string(distal.size()) + ")";
+  }
+  const double gate = options.residual_gate_mm;
+  // RMS point-to-plane with points beyond the gate counted at the gate.
+  const auto clipped_rms = [&](const OrientedPoints& pts, const RigidTransform& pose) {
+    const AlignmentStats a = EvaluateAlignment(pts, target, pose, gate);
+    const int n = pts.size();
+    if (n == 0) return 1e300;
+    const double used = a.inliers - a.excluded;
+    return std::sqrt((a.rms_distance_mm * a.rms_distance_mm * used + (n - a.inliers) * gate * gate) / n);
+  };
+  struct Fit {
+    IcpResult whole, distal;
+    bool distal_kept = false;
+    std::string note;
+    RigidTransform pose;
+    double distal_score = 1e300;
+  };
+  const auto refine = [&](const Candidate& c) {
+    Fit f;
+    const RigidTransform start = c.outcome.rejected_at_stage == 0 ? c.pose : c.outcome.pose;
+    f.whole = PointToPlaneIcp(base.samples, target, start, options.refine);
+    f.pose = f.whole.transform;
+    if (distal_usable) {
+      f.distal = PointToPlaneIcp(distal, target, f.pose, options.refine);
+      if (f.distal.stop_reason == IcpStopReason::kDegenerate ||
+          f.distal.stop_reason == IcpStopReason::kTooFewCorrespondences) {
+        f.note = "distal ICP stopped: " + std::string(IcpStopReasonName(f.distal.stop_reason));
+      } else {
+        f.distal_kept = true;
+        f.pose = f.distal.transform;
+      }
+      f.distal_score = clipped_rms(distal, f.pose);
+    }
+    return f;
+  };
+  Fit fit = refine(candidates[best]);
+  const size_t chosen_index = best;
+  if (distal_usable) {
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      if (rank(candidates[i].outcome) != rank(candidates[best].outcome)) continue;
+      const Fit f = i == best ? fit : refine(candidates[i]);
+      const double apart = MeanPoseDistance(distal, f.pose, fit.pose);
+      out.candidates.push_back({candidates[i].method, rank(candidates[i].outcome),
+                                last_error(candidates[i].outcome), f.distal_score, apart});
+      if (i != best && apart > options.ambiguity_distance_mm &&
+          f.distal_score <= options.ambiguity_ratio * fit.distal_score) {
+        char note[200];
+        std::snprintf(note, sizeof note,
+                      "a %s pose %.1f mm away fits the distal base about as well (RMS %.3f vs %.3f mm)",
+                      candidates[i].method.c_str(), apart, f.distal_score, fit.distal_score);
+        if (out.ambiguity_note.empty()) out.ambiguity_note = note;
+      }
+    }
+  }
+  const Candidate& chosen = candidates[chosen_index];
   out.coarse_method = chosen.method;
   out.passed_staged_test = chosen.outcome.passed;
-  const RigidTransform start = chosen.outcome.rejected_at_stage == 0 ? chosen.pose : chosen.outcome.pose;
-  out.refine = PointToPlaneIcp(base.samples, target, start, options.refine);
-  out.base_to_template = out.refine.transform;
-  out.residual = EvaluateAlignment(base.dense, target, out.base_to_template, options.residual_gate_mm);
+  out.refine = fit.whole;
+  out.distal_refine = fit.distal;
+  out.distal_fit = fit.distal_kept;
+  if (!fit.note.empty()) out.distal_note = fit.note;
+  out.base_to_template = fit.pose;
+  out.whole_base_residual = EvaluateAlignment(base.dense, target, fit.whole.transform, gate);
+  out.residual = EvaluateAlignment(base.dense, target, out.base_to_template, gate);
+  out.distal_residual =
+      distal.size() > 0 ? EvaluateAlignment(distal, target, out.base_to_template, gate) : out.residual;
   double sum = 0.0, sum2 = 0.0;
   for (int i = 0; i < base.dense.size(); ++i) {
     const double d = std::sqrt(target.tree.Nearest(out.base_to_template.Apply(base.dense.points.row(i).transpose())).second);

@@ -1,15 +1,22 @@
 // Registering the mirrored intact template onto the base fragment: a coarse
 // pose from spin-image placement of the base on the template and/or from the
-// principal axes, then ICP on the base fragment's outer surface only. The
-// residual says how well the contralateral bone fits this patient.
+// principal axes, then ICP on the base fragment's outer surface only, and
+// (with the base's fracture surface given) ICP again on the part of that outer
+// surface nearest the fracture: a contralateral bone differs from the patient's
+// along the shaft, and the fragments sit below the fracture, so the template
+// should fit there rather than on average over the whole shaft
+// (docs/decisions/0012-solve-distal-template-fit.md). The residual says how
+// well the contralateral bone fits this patient.
 #pragma once
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "engine/core/progress.h"
 #include "engine/core/result.h"
 #include "engine/solve/descriptor_model.h"
+#include "engine/solve/hypothesis.h"
 #include "engine/solve/icp.h"
 #include "engine/solve/placement.h"
 
@@ -30,6 +37,33 @@ struct TemplateAlignmentOptions {
   IcpOptions refine;           // the final ICP on the base's outer surface
   // Residual statistics gate (mm): base points farther from the template do not count.
   double residual_gate_mm = 5.0;
+  // Distal fit: the base's fracture-surface points (#P by 3, fractured frame;
+  // not owned; null or empty = no distal fit) and how far from them (mm) a
+  // base outer sample may lie to take part. After the whole-base ICP, ICP is
+  // run again from its pose on those samples only. It is kept unless it has
+  // fewer than min_distal_points samples or degenerates (a short, near-
+  // cylindrical piece of shaft that does not pin the pose): then the
+  // whole-base fit stays. distal_length_mm <= 0 disables. [0, inf)
+  const Vertices* fracture_points = nullptr;
+  double distal_length_mm = 0.0;
+  int min_distal_points = 40;  // [12, inf)
+  // Reported, not acted on: another coarse candidate of the same rank that
+  // ends more than ambiguity_distance_mm from the chosen pose (mean
+  // displacement of the distal samples) and fits them within ambiguity_ratio
+  // times its RMS makes the template's pose ambiguous. (0, inf), [1, inf)
+  double ambiguity_distance_mm = 5.0;
+  double ambiguity_ratio = 1.1;
+};
+
+// One coarse candidate that was refined (distal fit only): its route, how far
+// it got in the staged test (4 = passed), its error there, and the clipped RMS
+// point-to-plane of the distal samples after refinement (the choice).
+struct TemplateCandidateFit {
+  std::string method;
+  int rank = 0;
+  double staged_error_mm = 0.0;
+  double distal_rms_mm = 0.0;
+  double distance_mm = 0.0;  // mean displacement of the distal samples from the chosen pose
 };
 
 struct TemplateAlignment {
@@ -41,6 +75,20 @@ struct TemplateAlignment {
   double residual_point_mean_mm = 0.0;  // mean nearest-vertex distance of all base outer vertices (no gate)
   double residual_point_rms_mm = 0.0;
   PlacementResult descriptor_search;    // what the descriptor route found (if run)
+  // Distal fit (see TemplateAlignmentOptions::distal_length_mm): whether it
+  // was kept, its sample count, the final ICP, and the residual (point-to-plane,
+  // within residual_gate_mm) of those samples at the final pose; when it did not
+  // run, distal_residual is of the same samples at the whole-base pose (or
+  // equals `residual` when there are none). whole_base_residual is the whole
+  // base's residual at the whole-base pose.
+  bool distal_fit = false;
+  int distal_points = 0;
+  std::string distal_note;  // why the distal fit was not kept, when it ran
+  IcpResult distal_refine;
+  AlignmentStats distal_residual;
+  AlignmentStats whole_base_residual;
+  std::vector<TemplateCandidateFit> candidates;  // with the distal fit: every refined coarse candidate
+  std::string ambiguity_note;                    // empty unless another candidate fits about as well far away
 };
 
 Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model, const SurfaceModel& base,

@@ -2,6 +2,7 @@
 // its mirrored contralateral copy.
 #include "engine/solve/solve.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -158,6 +159,43 @@ TEST(Solve, AmbiguousFitsAreRefusedNotPlacedWrong) {
   }
   EXPECT_EQ(wrong, 0);
   EXPECT_GT(refused, 0);  // the refusal is what made the difference here
+}
+
+// Residual-scaled thresholds (docs/decisions/0012): an exact-mirror template
+// keeps the paper's 4γ, 2γ, γ; a deformed, noisy template gets thresholds
+// k · r (capped at 2 × γ) — and still nothing is placed beyond 5 mm TRE.
+TEST(Solve, StagedThresholdsScaleWithTheTemplateResidualAndNothingIsPlacedWrong) {
+  const auto c = CutSyntheticBone(Bone(), 4, 23);
+  const auto exact = Solve(MakeSolveInput(c, MakeIntact(Bone(), 4), 6));
+  ASSERT_TRUE(exact.ok()) << exact.error().ToString();
+  const double g = exact->template_result.gamma_mm;
+  EXPECT_DOUBLE_EQ(exact->template_result.threshold_scale, 1.0);
+  EXPECT_NEAR(exact->template_result.stage_thresholds_mm[2], g, 1e-12);
+  EXPECT_NEAR(exact->template_result.stage_thresholds_mm[0], 4 * g, 1e-12);
+
+  // k is raised so that this template's residual (~0.3 mm against γ 1.35 mm)
+  // loosens the thresholds by about a third.
+  const SolveOptions options{.residual_threshold_scale = 6.0};
+  const auto r =
+      Solve(MakeSolveInput(c, MakeIntact(Bone(), 4, /*deform_mm=*/1.5, /*noise_mm=*/0.6), 6), options);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  const TemplateSolveResult& t = r->template_result;
+  EXPECT_TRUE(t.distal_fit) << t.distal_note;
+  EXPECT_TRUE(t.ambiguity_note.empty()) << t.ambiguity_note;
+  const double gd = t.gamma_mm;  // of the deformed template
+  std::printf("  deformed template: distal residual %.3f mm, γ %.3f mm, thresholds x%.2f\n",
+              t.distal_residual_mean_mm, gd, t.threshold_scale);
+  const double expected = std::clamp(options.residual_threshold_scale * t.distal_residual_mean_mm / gd, 1.0,
+                                     options.max_threshold_scale);
+  EXPECT_GT(expected, 1.0);  // the deformation is large enough to matter
+  EXPECT_NEAR(t.threshold_scale, expected, 1e-12);
+  EXPECT_NEAR(t.stage_thresholds_mm[2], expected * gd, 1e-12);
+  EXPECT_NEAR(t.stage_thresholds_mm[1], 2 * expected * gd, 1e-12);
+  for (size_t k = 0; k < c.pieces.size(); ++k) {
+    const FragmentSolveResult& f = r->fragments[k];
+    if (f.status != FragmentStatus::kPlaced) continue;
+    EXPECT_LT(MeanTre(c.pieces[k].mesh, f.transform, c.pieces[k].truth), 5.0) << f.id;
+  }
 }
 
 }  // namespace

@@ -1,5 +1,8 @@
 #include "engine/solve/template_alignment.h"
 
+#include <algorithm>
+#include <cstdio>
+
 #include <gtest/gtest.h>
 
 #include "engine/io/mesh_io.h"
@@ -32,6 +35,83 @@ TEST(TemplateAlignment, PrincipalAxesAndIcpRecoverAMovedCopy) {
   EXPECT_TRUE(a->passed_staged_test);
   EXPECT_LT(testing::MeanTre(base_mesh, a->base_to_template, move.Inverse()), 0.05);
   EXPECT_LT(a->residual.mean_abs_distance_mm, 0.01);
+}
+
+// A contralateral bone that differs from the patient's away from the
+// fracture (here: the proximal shaft bulges on one side, up to 3 mm): the
+// whole-base fit is pulled by the bulge, the fit on the base's outer surface
+// within 25 mm of its fracture edge is not, and that is where the fragments go.
+TEST(TemplateAlignment, DistalFitIgnoresAProximalShapeDifference) {
+  const Mesh bone = testing::MakeSyntheticBone(4);
+  const double g = MeanEdgeLength(bone);
+  Mesh contralateral = bone;
+  const Vertices n = VertexNormals(bone);
+  for (int v = 0; v < bone.VertexCount(); ++v) {
+    const double z = bone.vertices(v, 2);
+    const double t = std::clamp((z - 15.0) / 25.0, 0.0, 1.0);
+    const double bulge = 3.0 * t * t * (3 - 2 * t) * std::max(0.0, n(v, 0));
+    contralateral.vertices.row(v) += bulge * n.row(v);
+  }
+  contralateral.normals = VertexNormals(contralateral);
+  const DescriptorOptions d{.gamma_mm = g};
+  const auto tm = BuildTemplateModel(contralateral, d);
+  ASSERT_TRUE(tm.ok());
+  // The base: everything above z = -15 (the fracture edge), moved.
+  std::vector<uint8_t> faces(static_cast<size_t>(bone.TriangleCount()), 0);
+  for (int f = 0; f < bone.TriangleCount(); ++f)
+    faces[static_cast<size_t>(f)] = bone.vertices(bone.triangles(f, 0), 2) > -15 ? 1 : 0;
+  const RigidTransform move =
+      RigidTransform::FromAxisAngle(Eigen::Vector3d(1, 0, 1).normalized(), 0.45, Eigen::Vector3d(10, 5, -8));
+  const Mesh base_reduced = SubmeshOfFaces(bone, faces);
+  const Mesh base_mesh = Transformed(base_reduced, move);
+  const auto base = BuildFragmentModel(base_mesh, tm->bins, d);
+  ASSERT_TRUE(base.ok());
+  // The base's fracture edge: its vertices within 2 mm of the cut.
+  std::vector<int> edge;
+  for (int v = 0; v < base_reduced.VertexCount(); ++v) {
+    if (base_reduced.vertices(v, 2) < -13.0) edge.push_back(v);
+  }
+  ASSERT_GT(edge.size(), 10u);
+  Vertices fracture(static_cast<Eigen::Index>(edge.size()), 3);
+  for (size_t i = 0; i < edge.size(); ++i)
+    fracture.row(static_cast<Eigen::Index>(i)) = base_mesh.vertices.row(edge[i]);
+  // TRE over the base's vertices near the fracture (where the fragments sit).
+  Mesh near_fracture;
+  {
+    std::vector<uint8_t> near(static_cast<size_t>(base_reduced.TriangleCount()), 0);
+    for (int f = 0; f < base_reduced.TriangleCount(); ++f) {
+      near[static_cast<size_t>(f)] = base_reduced.vertices(base_reduced.triangles(f, 0), 2) < 5 ? 1 : 0;
+    }
+    near_fracture = Transformed(SubmeshOfFaces(base_reduced, near), move);
+  }
+  TemplateAlignmentOptions o;
+  o.placement.staged.thresholds_mm = {8 * g, 4 * g, 2 * g};
+  o.placement.staged.min_inlier_fraction = 0.6;
+  o.refine = {.max_iterations = 80, .max_correspondence_distance_mm = 3 * g};
+  o.residual_gate_mm = 3 * g;
+  o.fracture_points = &fracture;
+  o.distal_length_mm = 25.0;
+  const auto a = AlignTemplateToBase(*tm, *base, o);
+  ASSERT_TRUE(a.ok()) << a.error().ToString();
+  ASSERT_TRUE(a->distal_fit) << a->distal_note;
+  EXPECT_GT(a->distal_points, 40);
+  EXPECT_LT(a->distal_points, base->samples.size());
+  const double whole = testing::MeanTre(near_fracture, a->refine.transform, move.Inverse());
+  const double distal = testing::MeanTre(near_fracture, a->base_to_template, move.Inverse());
+  std::printf(
+      "  near-fracture TRE: whole-base fit %.3f mm, distal fit %.3f mm; residual whole %.3f distal %.3f mm\n",
+      whole, distal, a->whole_base_residual.mean_abs_distance_mm, a->distal_residual.mean_abs_distance_mm);
+  EXPECT_GT(whole, 0.1);    // the bulge does pull the whole-base fit
+  EXPECT_LT(distal, 0.02);  // the distal fit is not pulled
+  EXPECT_LT(distal, 0.2 * whole);
+  EXPECT_LT(a->distal_residual.mean_abs_distance_mm, a->whole_base_residual.mean_abs_distance_mm);
+
+  // Without the fracture points (or with distal_length_mm 0) the result is the whole-base fit.
+  o.distal_length_mm = 0.0;
+  const auto w = AlignTemplateToBase(*tm, *base, o);
+  ASSERT_TRUE(w.ok());
+  EXPECT_FALSE(w->distal_fit);
+  EXPECT_NEAR(testing::MeanTre(near_fracture, w->base_to_template, a->refine.transform), 0.0, 1e-9);
 }
 
 // The real left/right pair of one person: the mirrored left tibia on the right
