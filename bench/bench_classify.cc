@@ -6,6 +6,9 @@
 //                  [--hu-offset HU] [--noise-scale X] [--segmented] [--features]
 //                  [--intact-from-segmentation] [--align [--edge-search MM]]
 //                  [--no-intact-articular] [--fragment-articular]
+//                  [--rim-growth MM] [--coarse-purity P] [--coarse-edge MM] [--coarse-no-align]
+//                  [--curvature-edges N] [--curvature-radius MM]
+//                  [--intact-diagnostics] [--rim-diagnostics [--patch-diagnostics]]
 //
 // Per case: area-weighted confusion, accuracy, per-class recall, fracture
 // area error per fragment (>= 200 mm2) and per case, partition + classify
@@ -15,7 +18,11 @@
 // --intact-from-segmentation trains on the intact scan's segmented tibia,
 // as `fracrecon reconstruct` does. --features prints per-class feature means
 // (truth surfaces, and with --segmented the segmented ones with the mean
-// located-edge offset).
+// located-edge offset). --intact-diagnostics scores the intact surface's
+// training labels against the phantom's truth; --rim-diagnostics bins the
+// segmented fracture / periosteal recall by distance to the other class and
+// prints mean profiles, curvature and the oracle patch-vote accuracy
+// (decision 0035).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -28,6 +35,8 @@
 #include "engine/classify/class_confusion.h"
 #include "engine/classify/classify.h"
 #include "engine/classify/profile_features.h"
+#include "engine/classify/scan_reference.h"
+#include "engine/classify/training_labels.h"
 #include "engine/phantom/isosurface.h"
 #include "engine/phantom/phantom.h"
 #include "engine/pipeline/segment_stage.h"
@@ -47,6 +56,33 @@ void PrintConfusion(const char* title, const classify::ClassConfusion& c) {
                 c.area_mm2[t][1], c.area_mm2[t][2], c.Recall(static_cast<SurfaceClass>(t)));
   }
   std::printf("    accuracy %.4f\n", c.Accuracy());
+}
+
+// Truth of the intact training surface, for --intact-diagnostics: per face
+// 0 periosteal, 2 articular (the phantom's rule: within the articular distance
+// of the talus and facing it), 3 another bone (fibula or talus nearer than
+// the tibia), from the intact leg's signed distances in its body frame.
+std::vector<int> IntactSurfaceTruth(const phantom::PhantomCase& pc, const Mesh& intact) {
+  const phantom::Leg& leg = pc.anatomy->intact;
+  const RigidTransform to_body = pc.intact_pose.Inverse();
+  const Vertices normals = FaceNormals(intact);
+  std::vector<int> out(static_cast<size_t>(intact.TriangleCount()), 0);
+  for (int f = 0; f < intact.TriangleCount(); ++f) {
+    const Eigen::Vector3d c = to_body.Apply(((intact.vertices.row(intact.triangles(f, 0)) +
+                                              intact.vertices.row(intact.triangles(f, 1)) +
+                                              intact.vertices.row(intact.triangles(f, 2))) / 3.0).transpose());
+    const Eigen::Vector3d n = to_body.ApplyToVector(normals.row(f).transpose());
+    const double tibia = std::abs(leg.tibia.sdf.Sample(c));
+    if (std::abs(leg.fibula.sdf.Sample(c)) < tibia || std::abs(leg.talus.sdf.Sample(c)) < tibia) {
+      out[static_cast<size_t>(f)] = 3;
+      continue;
+    }
+    Eigen::Vector3d grad;
+    const double talus = leg.talus.sdf.Sample(c, &grad);
+    const bool faces_talus = grad.norm() > 1e-6 && n.dot(-grad.normalized()) > 0.5;
+    out[static_cast<size_t>(f)] = talus < leg.articular_distance_mm && faces_talus ? 2 : 0;
+  }
+  return out;
 }
 
 const pipeline::RegionSurface* LargestTibia(const pipeline::SegmentStageResult& seg) {
@@ -74,21 +110,38 @@ int main(int argc, char** argv) {
   app.add_flag("--intact-from-segmentation", intact_from_segmentation,
                "intact tibia surface from the segment stage instead of the phantom's truth");
   app.add_flag("--features", features, "print per-class feature means on truth surfaces");
+  bool intact_diagnostics = false, rim_diagnostics = false, patch_diagnostics = false;
+  app.add_flag("--patch-diagnostics", patch_diagnostics, "with --rim-diagnostics: per-patch truth and prediction");
+  app.add_flag("--rim-diagnostics", rim_diagnostics,
+               "segmented fracture / periosteal recall by distance to the nearest face of another class");
+  app.add_flag("--intact-diagnostics", intact_diagnostics,
+               "score the intact surface's training labels against the phantom's truth");
   classify::ClassifyOptions copt;
   app.add_option("--components", copt.model.components_per_class, "Gaussian components per class");
   app.add_option("--prior-articular", copt.log_prior[2], "log prior of articular");
   app.add_option("--prior-fracture", copt.log_prior[1], "log prior of fracture");
   app.add_option("--purity", copt.vote.min_purity, "patch vote purity");
   app.add_option("--smoothing", copt.smoothing_passes, "score smoothing passes");
+  app.add_option("--curvature-radius", copt.partition.curvature.radius_mm, "partition curvature fit radius, mm");
+  app.add_option("--min-patch", copt.partition.merging.min_patch_area_mm2, "smallest patch, mm2");
+  app.add_option("--dihedral", copt.partition.growing.max_dihedral_deg, "patch growing dihedral bound, deg");
   app.add_option("--ridge", copt.partition.ridges.min_curvature_per_mm, "ridge curvature threshold");
   app.add_option("--model-features", copt.model_features, "feature indices the model reads");
   bool align = false, no_intact_articular = false, fragment_articular = false;
   app.add_flag("--no-intact-articular", no_intact_articular, "no articular training from the intact scan");
   app.add_flag("--fragment-articular", fragment_articular, "articular training from the fragments too");
+  app.add_option("--rim-growth", copt.coarse.rim_growth_mm, "coarse surfaces: fracture growth into ridge bands, mm");
+  app.add_option("--coarse-purity", copt.coarse.vote_min_purity, "coarse surfaces: patch vote purity");
+  app.add_option("--coarse-edge", copt.coarse.min_mean_edge_mm, "mean edge (mm) from which a surface is coarse");
+  bool coarse_no_align = false;
+  app.add_flag("--coarse-no-align", coarse_no_align, "coarse surfaces: profiles from the mesh, not the edge");
+  app.add_option("--curvature-edges", copt.partition.curvature_radius_edges, "curvature radius, mean edges");
   app.add_flag("--align", align, "sample profiles from the located bone edge, not from the mesh");
+  app.add_option("--normal-smoothing", copt.profile.normal_smoothing_passes, "normal smoothing passes");
   app.add_option("--edge-search", copt.profile.edge_search_mm, "edge search half-window, mm");
   CLI11_PARSE(app, argc, argv);
   copt.profile.align_to_edge = align;
+  if (coarse_no_align) copt.coarse.align_to_edge = false;
   if (no_intact_articular) copt.intact_labels.articular = false;
   copt.self_training.articular = fragment_articular;
 
@@ -124,6 +177,26 @@ int main(int argc, char** argv) {
     if (intact_mesh.TriangleCount() > 0) {
       in.intact_ct = &pc->intact_ct;
       in.intact_surface = &intact_mesh;
+      if (intact_diagnostics) {
+        const auto ip = classify::SampleFaceProfiles(intact_mesh, pc->intact_ct, copt.profile);
+        const auto ix = classify::ComputeProfileFeatures(ip.hu, copt.profile);
+        const auto ref = classify::EstimateScanReference(ip, ix, copt.profile);
+        const std::vector<int> labels =
+            classify::IntactTrainingLabels(intact_mesh, pc->intact_ct, ip, ix, ref, copt.intact_labels);
+        const std::vector<int> truth = IntactSurfaceTruth(*pc, intact_mesh);
+        const Eigen::VectorXd areas = FaceAreas(intact_mesh);
+        std::array<std::array<double, 4>, 4> table{};  // truth P/-/A/other by label P/F/A/none
+        for (size_t f = 0; f < labels.size(); ++f) {
+          table[static_cast<size_t>(truth[f])][static_cast<size_t>(labels[f] < 0 ? 3 : labels[f])] +=
+              areas(static_cast<Eigen::Index>(f));
+        }
+        std::printf("  intact training labels (mm2; rows truth P / A / other bone, columns label P / A / none):");
+        for (int t : {0, 2, 3}) {
+          std::printf("  [%.0f %.0f %.0f]", table[static_cast<size_t>(t)][0], table[static_cast<size_t>(t)][2],
+                      table[static_cast<size_t>(t)][3]);
+        }
+        std::printf("\n");
+      }
     } else {
       std::printf("seed %d: no intact tibia surface; training from fragments only\n", s);
     }
@@ -222,6 +295,26 @@ int main(int argc, char** argv) {
         }
       }
       const solve::KdTree tree(centres);
+      // For --rim-diagnostics: truth faces of the other classes, to bin the
+      // segmented faces by their distance from the fracture/outer boundary.
+      std::vector<Eigen::Index> fracture_rows, outer_rows;
+      for (size_t r = 0; r < labels.size(); ++r) {
+        (labels[r] == static_cast<int>(SurfaceClass::kFracture) ? fracture_rows : outer_rows)
+            .push_back(static_cast<Eigen::Index>(r));
+      }
+      const solve::KdTree fracture_tree(centres(fracture_rows, Eigen::all));
+      const solve::KdTree outer_tree(centres(outer_rows, Eigen::all));
+      constexpr std::array<double, 6> kRimBins{0.5, 1.0, 1.5, 2.0, 3.0, 1e9};
+      std::array<std::array<double, 6>, 2> rim_total{}, rim_right{};
+      double oracle_right = 0, oracle_total = 0;
+      // Mean profiles: rim fracture (<= 2 mm), inner fracture (> 3 mm), periosteal (> 3 mm from fracture).
+      std::array<Eigen::VectorXd, 3> rim_profile;
+      for (auto& v : rim_profile) v = Eigen::VectorXd::Zero(copt.profile.SampleCount());
+      std::array<double, 3> rim_profile_area{};
+      std::vector<classify::FaceProfiles> seg_profiles;
+      std::vector<partition::SurfacePartition> seg_partitions;
+      std::array<std::vector<double>, 3> rim_curv;  // face max(k1,-k2) mean of corners per group
+      std::array<double, 3> rim_ridge{}, rim_ridge_area{};
       classify::ClassifyInput sin = in;
       sin.fragments.clear();
       std::vector<const Mesh*> meshes;
@@ -234,6 +327,13 @@ int main(int argc, char** argv) {
       if (!sres.ok()) {
         std::printf("  segmented: classify failed: %s\n", sres.error().ToString().c_str());
         continue;
+      }
+      if (rim_diagnostics) {
+        for (const Mesh* m : sin.fragments) {
+          seg_profiles.push_back(classify::SampleFaceProfiles(*m, pc->fractured_ct, copt.profile));
+          auto part = partition::PartitionSurface(*m, copt.partition);
+          seg_partitions.push_back(part.ok() ? std::move(*part) : partition::SurfacePartition{});
+        }
       }
       classify::ClassConfusion sc;
       std::array<std::array<double, classify::kProfileFeatureCount>, 3> seg_fsum{};
@@ -249,6 +349,65 @@ int main(int argc, char** argv) {
           if (idx >= 0 && d2 < 4.0) truth[static_cast<size_t>(t)] = labels[static_cast<size_t>(idx)];
         }
         const auto fconf = classify::ScoreFaceClasses(m, sres->fragments[i].face_class, truth);
+        if (rim_diagnostics) {
+          const Eigen::VectorXd areas = FaceAreas(m);
+          // Oracle vote: each patch takes its true majority class; the
+          // accuracy bound of any whole-patch labelling of this partition.
+          const auto& fp = sres->fragments[i].face_patch;
+          std::vector<std::array<double, 3>> per(static_cast<size_t>(sres->fragments[i].patch_count), {0, 0, 0});
+          for (int t = 0; t < m.TriangleCount(); ++t) {
+            if (truth[static_cast<size_t>(t)] >= 0)
+              per[static_cast<size_t>(fp[static_cast<size_t>(t)])][static_cast<size_t>(truth[static_cast<size_t>(t)])] +=
+                  areas(t);
+          }
+          if (patch_diagnostics) {
+            std::vector<std::array<double, 3>> pred(per.size(), {0, 0, 0});
+            std::vector<double> ridge(per.size(), 0.0);
+            for (int t = 0; t < m.TriangleCount(); ++t) {
+              const size_t q = static_cast<size_t>(fp[static_cast<size_t>(t)]);
+              pred[q][static_cast<size_t>(sres->fragments[i].face_class[static_cast<size_t>(t)])] += areas(t);
+              if (!seg_partitions.empty()) ridge[q] += areas(t) * seg_partitions[i].face_ridge[static_cast<size_t>(t)];
+            }
+            for (size_t q = 0; q < per.size(); ++q) {
+              const double a = pred[q][0] + pred[q][1] + pred[q][2];
+              if (a < 100) continue;
+              std::printf("    surface %zu patch %3zu area %6.0f truth P/F/A %.2f %.2f %.2f  predicted %.2f %.2f %.2f  ridge %.2f\n",
+                          i, q, a, per[q][0] / a, per[q][1] / a, per[q][2] / a, pred[q][0] / a, pred[q][1] / a,
+                          pred[q][2] / a, ridge[q] / a);
+            }
+          }
+          for (const auto& a : per) {
+            oracle_right += std::max({a[0], a[1], a[2]});
+            oracle_total += a[0] + a[1] + a[2];
+          }
+          for (int t = 0; t < m.TriangleCount(); ++t) {
+            const int c = truth[static_cast<size_t>(t)];
+            if (c != static_cast<int>(SurfaceClass::kFracture) && c != static_cast<int>(SurfaceClass::kPeriosteal))
+              continue;
+            const Eigen::Vector3d x = ((m.vertices.row(m.triangles(t, 0)) + m.vertices.row(m.triangles(t, 1)) +
+                                        m.vertices.row(m.triangles(t, 2))) / 3.0).transpose();
+            const bool is_fracture = c == static_cast<int>(SurfaceClass::kFracture);
+            const double d = std::sqrt((is_fracture ? outer_tree : fracture_tree).Nearest(x).second);
+            size_t b = 0;
+            while (d > kRimBins[b]) ++b;
+            rim_total[is_fracture][b] += areas(t);
+            const size_t group = is_fracture ? (d <= 2.0 ? 0 : (d > 3.0 ? 1 : 3)) : (d > 3.0 ? 2 : 3);
+            if (group < 3) {
+              rim_profile[group] += areas(t) * seg_profiles[i].hu.row(t).cast<double>().transpose();
+              rim_profile_area[group] += areas(t);
+              const auto& cv = seg_partitions[i].curvature;
+              if (cv.k1.size() == m.VertexCount()) {
+                double k = 0;
+                for (int q = 0; q < 3; ++q) k += std::max(cv.k1(m.triangles(t, q)), -cv.k2(m.triangles(t, q))) / 3;
+                rim_curv[group].push_back(k);
+                rim_ridge[group] += areas(t) * seg_partitions[i].face_ridge[static_cast<size_t>(t)];
+                rim_ridge_area[group] += areas(t);
+              }
+            }
+            if (static_cast<int>(sres->fragments[i].face_class[static_cast<size_t>(t)]) == c)
+              rim_right[is_fracture][b] += areas(t);
+          }
+        }
         sc.Add(fconf);
         seg_true_fracture += fconf.TrueArea(SurfaceClass::kFracture);
         seg_pred_fracture += sres->fragments[i].fracture_mm2;
@@ -273,6 +432,53 @@ int main(int argc, char** argv) {
             std::printf(" %8.1f", seg_fcount[c] > 0 ? seg_fsum[c][d] / seg_fcount[c] : 0.0);
           std::printf("\n");
         }
+      }
+      if (rim_diagnostics) {
+        // The same bins on the truth surfaces (their own classification).
+        std::array<double, 6> tt{}, tr{};
+        for (size_t i = 0; i < used.size(); ++i) {
+          const Mesh& m = pc->fragments[used[i]].fractured;
+          const Eigen::VectorXd areas = FaceAreas(m);
+          for (int t = 0; t < m.TriangleCount(); ++t) {
+            if (pc->fragments[used[i]].face_class[static_cast<size_t>(t)] != static_cast<int>(SurfaceClass::kFracture))
+              continue;
+            const Eigen::Vector3d x = ((m.vertices.row(m.triangles(t, 0)) + m.vertices.row(m.triangles(t, 1)) +
+                                        m.vertices.row(m.triangles(t, 2))) / 3.0).transpose();
+            const double d = std::sqrt(outer_tree.Nearest(x).second);
+            size_t b = 0;
+            while (d > kRimBins[b]) ++b;
+            tt[b] += areas(t);
+            if (res->fragments[i].face_class[static_cast<size_t>(t)] == SurfaceClass::kFracture) tr[b] += areas(t);
+          }
+        }
+        std::printf("  rim fracture, truth surfaces:                                  ");
+        for (size_t b = 0; b < kRimBins.size(); ++b) std::printf("  %.0f mm2 %.2f", tt[b], tt[b] > 0 ? tr[b] / tt[b] : 0.0);
+        std::printf("\n");
+        const char* names[3] = {"rim fracture", "inner fracture", "periosteal"};
+        for (int g = 0; g < 3; ++g) {
+          std::printf("  profile %-15s", names[g]);
+          for (int q = 0; q < copt.profile.SampleCount(); ++q)
+            std::printf(" %5.0f", rim_profile_area[g] > 0 ? rim_profile[g](q) / rim_profile_area[g] : 0.0);
+          std::printf("\n");
+          std::printf("  curvature %-15s q10/50/90 %.3f %.3f %.3f  ridge-face share %.2f\n", names[g],
+                      classify::Quantile(rim_curv[g], 0.1), classify::Quantile(rim_curv[g], 0.5),
+                      classify::Quantile(rim_curv[g], 0.9),
+                      rim_ridge_area[g] > 0 ? rim_ridge[g] / rim_ridge_area[g] : 0.0);
+        }
+        std::printf("  oracle patch vote accuracy %.4f\n", oracle_total > 0 ? oracle_right / oracle_total : 0.0);
+        for (int k = 1; k >= 0; --k) {
+          std::printf("  rim %s by distance to the other class (<=0.5/1/1.5/2/3/more mm):",
+                      k == 1 ? "fracture" : "periosteal");
+          for (size_t b = 0; b < kRimBins.size(); ++b) {
+            std::printf("  %.0f mm2 %.2f", rim_total[k][b],
+                        rim_total[k][b] > 0 ? rim_right[k][b] / rim_total[k][b] : 0.0);
+          }
+          std::printf("\n");
+        }
+      }
+      if (rim_diagnostics) {
+        for (const auto& f : sres->fragments) std::printf("  segmented mean edge %.2f mm, rim grown %.0f mm2\n", f.mean_edge_mm, f.rim_grown_mm2);
+        for (const auto& f : res->fragments) std::printf("  truth mean edge %.2f mm, rim grown %.0f mm2\n", f.mean_edge_mm, f.rim_grown_mm2);
       }
       const double seg_err =
           seg_true_fracture > 0 ? (seg_pred_fracture - seg_true_fracture) / seg_true_fracture : 0.0;

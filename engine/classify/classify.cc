@@ -18,6 +18,7 @@ struct FragmentWork {
   FaceProfiles profiles;
   FeatureMatrix features;
   std::vector<uint8_t> fov_cut;  // #F
+  bool coarse = false;           // CoarseSurfaceOptions apply
 };
 
 Status Validate(const ClassifyInput& in) {
@@ -89,6 +90,12 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
   ModelSummary& summary = result.model;
   const size_t k = input.fragments.size();
 
+  const auto ProfileFor = [&](bool coarse) {
+    ProfileOptions p = po;
+    p.align_to_edge = po.align_to_edge || (coarse && options.coarse.align_to_edge);
+    return p;
+  };
+
   // 1. Partition and profiles of every fragment.
   auto t0 = Clock::now();
   std::vector<FragmentWork> work(k);
@@ -100,7 +107,8 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
         partition::PartitionSurface(*input.fragments[i], options.partition,
                                     progress.Sub(0.6 * i / k, 0.6 * (i + 0.8) / k)));
     partition_s += Seconds(tp);
-    work[i].profiles = SampleFaceProfiles(*input.fragments[i], *input.fractured_ct, po);
+    work[i].coarse = work[i].partition.mean_edge_mm >= options.coarse.min_mean_edge_mm;
+    work[i].profiles = SampleFaceProfiles(*input.fragments[i], *input.fractured_ct, ProfileFor(work[i].coarse));
     work[i].features = ComputeProfileFeatures(work[i].profiles.hu, po);
     work[i].fov_cut = FieldOfViewCutFaces(work[i].profiles.centroids, work[i].profiles.normals,
                                           *input.fractured_ct, options.field_of_view);
@@ -121,7 +129,8 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
   const bool use_intact = options.train_from_intact && input.intact_ct != nullptr;
   double intact_cortical_hu = 0.0;  // 0: not measured
   if (use_intact) {
-    const FaceProfiles ip = SampleFaceProfiles(*input.intact_surface, *input.intact_ct, po);
+    const bool intact_coarse = partition::MeanEdgeLength(*input.intact_surface) >= options.coarse.min_mean_edge_mm;
+    const FaceProfiles ip = SampleFaceProfiles(*input.intact_surface, *input.intact_ct, ProfileFor(intact_coarse));
     const FeatureMatrix ix = ComputeProfileFeatures(ip.hu, po);
     summary.intact_reference = EstimateScanReference(ip, ix, po);
     std::vector<int> labels = IntactTrainingLabels(*input.intact_surface, *input.intact_ct, ip, ix,
@@ -284,7 +293,13 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
       fc.face_class[static_cast<size_t>(f)] = static_cast<SurfaceClass>(best);
     }
     const Eigen::VectorXd areas = FaceAreas(mesh);
-    fc.patches_voted = VotePatches(fc.face_patch, fc.patch_count, areas, fc.face_class, options.vote);
+    PatchVoteOptions vote = options.vote;
+    if (w.coarse) vote.min_purity = options.coarse.vote_min_purity;
+    fc.patches_voted = VotePatches(fc.face_patch, fc.patch_count, areas, fc.face_class, vote);
+    fc.mean_edge_mm = w.partition.mean_edge_mm;
+    fc.coarse = w.coarse;
+    fc.rim_grown_mm2 = GrowFractureIntoRidges(nb, w.profiles.centroids, areas, w.partition.face_ridge,
+                                              w.coarse ? options.coarse.rim_growth_mm : 0.0, fc.face_class);
     for (size_t f = 0; f < w.fov_cut.size(); ++f) {
       if (w.fov_cut[f] == 0) continue;
       fc.face_class[f] = SurfaceClass::kPeriosteal;

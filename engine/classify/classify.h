@@ -46,8 +46,37 @@ struct ClassifyInput {
   std::vector<PatchOverride> overrides;     // optional per-patch classes, applied last
 };
 
+// Applied per surface (each fragment, the intact tibia) whose mean edge is
+// at least min_mean_edge_mm, on top of the other options. On exact fine
+// surfaces the same settings cost accuracy (0031: alignment broke seed 2's
+// articular; 0035: rim growth cost periosteal area), hence the gate; it is a
+// resolution gate and is stated as one.
+struct CoarseSurfaceOptions {
+  double min_mean_edge_mm = 1.0;  // valid (0, inf); a huge value turns every setting below off
+  // Profiles sampled from the located bone edge (ProfileOptions::align_to_edge).
+  bool align_to_edge = true;
+  // Patch vote purity (PatchVoteOptions::min_purity), valid (0.5, 1]. 0.75
+  // scored best on bench_classify's pipeline mode (accuracy 0.8833 vs 0.8792
+  // at 0.65) but left the exact-mirror CI case's smallest fragment with a
+  // smaller outer surface that two poses 31 mm apart fit equally well
+  // (unplaced as ambiguous); 0.65 and 0.6 place it (decision 0035).
+  double vote_min_purity = 0.65;
+  // Rim growth after the vote (GrowFractureIntoRidges): geodesic reach (mm)
+  // of fracture into periosteal-predicted ridge-band faces. Valid [0, 10];
+  // 0 disables.
+  double rim_growth_mm = 3.0;
+};
+
 struct ClassifyOptions {
-  partition::PartitionOptions partition;
+  // Curvature fit radius at least 2 mean edges (decision 0035): the
+  // pipeline's decimated surfaces (edges ~1.2 mm) get ~2.5 mm, exact fine
+  // surfaces keep 1.5 mm.
+  partition::PartitionOptions partition{.curvature = {.radius_mm = 1.5, .max_normal_angle_deg = 80.0},
+                                        .ridges = {},
+                                        .growing = {},
+                                        .merging = {},
+                                        .ridge_corners_per_face = 2,
+                                        .curvature_radius_edges = 2.0};
   ProfileOptions profile;
   IntactLabelOptions intact_labels;
   FieldOfViewOptions field_of_view;
@@ -77,6 +106,11 @@ struct ClassifyOptions {
   double max_log_ratio = 8.0;
   int smoothing_passes = 4;  // neighbour averaging passes, 0..50
   PatchVoteOptions vote{.min_purity = 0.55};
+  // Settings for coarse surfaces (decision 0035): a surface extracted from
+  // labels, smoothed and decimated (the pipeline's; mean edge ~1.2 mm on the
+  // small phantom) has its edges rounded over 1-2 mm and lies a fraction of
+  // a millimetre off the bone edge; an exact fine surface (~0.6 mm) does not.
+  CoarseSurfaceOptions coarse;
 };
 
 struct FragmentClasses {
@@ -85,6 +119,9 @@ struct FragmentClasses {
   double periosteal_mm2 = 0, fracture_mm2 = 0, articular_mm2 = 0, total_mm2 = 0;
   int patch_count = 0;
   int patches_voted = 0;  // patches that took one class whole
+  double rim_grown_mm2 = 0;
+  double mean_edge_mm = 0;  // the surface's mean edge length
+  bool coarse = false;      // CoarseSurfaceOptions applied  // periosteal area relabelled fracture by the rim growth
   double field_of_view_cut_mm2 = 0;  // area at the scan's edge, labelled periosteal by rule
   std::vector<uint8_t> OuterFaces() const;  // #F: 1 where IsOuterSurface(face_class)
 };

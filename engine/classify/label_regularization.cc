@@ -1,6 +1,10 @@
 #include "engine/classify/label_regularization.h"
 
 #include <array>
+#include <functional>
+#include <limits>
+#include <queue>
+#include <utility>
 
 namespace fracrecon::classify {
 
@@ -48,6 +52,46 @@ int VotePatches(const std::vector<int>& face_patch, int patch_count, const Eigen
     if (w >= 0) face_class[f] = static_cast<SurfaceClass>(w);
   }
   return voted;
+}
+
+double GrowFractureIntoRidges(const partition::FaceNeighbours& nb, const Vertices& centroids,
+                              const Eigen::VectorXd& areas, const std::vector<uint8_t>& face_ridge,
+                              double max_distance_mm, std::vector<SurfaceClass>& face_class) {
+  if (!(max_distance_mm > 0.0)) return 0.0;
+  const Eigen::Index nf = nb.rows();
+  std::vector<double> dist(static_cast<size_t>(nf), std::numeric_limits<double>::infinity());
+  using Item = std::pair<double, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  for (Eigen::Index f = 0; f < nf; ++f) {
+    if (face_class[static_cast<size_t>(f)] != SurfaceClass::kFracture) continue;
+    dist[static_cast<size_t>(f)] = 0.0;
+    queue.emplace(0.0, static_cast<int>(f));
+  }
+  double grown = 0.0;
+  while (!queue.empty()) {
+    const auto [d, f] = queue.top();
+    queue.pop();
+    if (d > dist[static_cast<size_t>(f)]) continue;
+    for (int e = 0; e < 3; ++e) {
+      const int g = nb(f, e);
+      if (g < 0 || face_ridge[static_cast<size_t>(g)] == 0) continue;
+      if (face_class[static_cast<size_t>(g)] != SurfaceClass::kPeriosteal &&
+          face_class[static_cast<size_t>(g)] != SurfaceClass::kFracture)
+        continue;
+      const double dg = d + (centroids.row(f) - centroids.row(g)).norm();
+      if (dg > max_distance_mm || dg >= dist[static_cast<size_t>(g)]) continue;
+      dist[static_cast<size_t>(g)] = dg;
+      queue.emplace(dg, g);
+    }
+  }
+  for (Eigen::Index f = 0; f < nf; ++f) {
+    if (face_class[static_cast<size_t>(f)] == SurfaceClass::kPeriosteal &&
+        dist[static_cast<size_t>(f)] <= max_distance_mm) {
+      face_class[static_cast<size_t>(f)] = SurfaceClass::kFracture;
+      grown += areas(f);
+    }
+  }
+  return grown;
 }
 
 }  // namespace fracrecon::classify

@@ -7,10 +7,12 @@
 // per-face classes, so a leak costs accuracy locally instead of everywhere.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include <Eigen/Core>
 
+#include "engine/core/mesh.h"
 #include "engine/core/surface_class.h"
 #include "engine/partition/mesh_adjacency.h"
 
@@ -30,5 +32,18 @@ struct PatchVoteOptions {
 // patches were voted whole.
 int VotePatches(const std::vector<int>& face_patch, int patch_count, const Eigen::VectorXd& face_areas,
                 std::vector<SurfaceClass>& face_class, const PatchVoteOptions& options = {});
+
+// Rim growth (decision 0035): predicted fracture spreads into neighbouring
+// periosteal-predicted faces that lie on a ridge band (face_ridge #F), up to
+// max_distance_mm of geodesic distance (face centroid to face centroid)
+// from the nearest fracture face. Where a fracture surface meets the
+// periosteum, the inward profile of a fracture face within about a cortex
+// thickness of the edge runs along the cut cortex and reads cortical; on a
+// smoothed (segmented) surface that edge is a rounded ridge band, and the
+// band, not the profile, says where the fracture surface ends. centroids:
+// #F by 3. Returns the area relabelled (mm2). max_distance_mm <= 0: no-op.
+double GrowFractureIntoRidges(const partition::FaceNeighbours& neighbours, const Vertices& centroids,
+                              const Eigen::VectorXd& face_areas, const std::vector<uint8_t>& face_ridge,
+                              double max_distance_mm, std::vector<SurfaceClass>& face_class);
 
 }  // namespace fracrecon::classify

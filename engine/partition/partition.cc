@@ -1,5 +1,6 @@
 #include "engine/partition/partition.h"
 
+#include <algorithm>
 #include <chrono>
 
 namespace fracrecon::partition {
@@ -11,6 +12,18 @@ double Seconds(std::chrono::steady_clock::time_point since) {
 
 }  // namespace
 
+double MeanEdgeLength(const Mesh& mesh) {
+  const int nf = mesh.TriangleCount();
+  if (nf == 0) return 0.0;
+  double sum = 0.0;
+  for (int f = 0; f < nf; ++f) {
+    for (int e = 0; e < 3; ++e) {
+      sum += (mesh.vertices.row(mesh.triangles(f, e)) - mesh.vertices.row(mesh.triangles(f, (e + 1) % 3))).norm();
+    }
+  }
+  return sum / (3.0 * nf);
+}
+
 Result<SurfacePartition> PartitionSurface(const Mesh& mesh, const PartitionOptions& options,
                                           const Progress& progress) {
   const int nv = mesh.VertexCount(), nf = mesh.TriangleCount();
@@ -21,10 +34,16 @@ Result<SurfacePartition> PartitionSurface(const Mesh& mesh, const PartitionOptio
   if (options.ridge_corners_per_face < 1 || options.ridge_corners_per_face > 3) {
     return MakeError(ErrorCode::kInvalidArgument, "partition: ridge_corners_per_face must be 1..3");
   }
+  if (!(options.curvature_radius_edges >= 0.0 && options.curvature_radius_edges <= 10.0)) {
+    return MakeError(ErrorCode::kInvalidArgument, "partition: curvature_radius_edges must be in [0, 10]");
+  }
   SurfacePartition out;
   auto t0 = std::chrono::steady_clock::now();
-  FRACRECON_ASSIGN_OR_RETURN(out.curvature,
-                             surface::ComputeCurvature(mesh, options.curvature, progress.Sub(0.0, 0.7)));
+  out.mean_edge_mm = MeanEdgeLength(mesh);
+  surface::CurvatureOptions curvature = options.curvature;
+  curvature.radius_mm = std::max(curvature.radius_mm, options.curvature_radius_edges * out.mean_edge_mm);
+  out.curvature_radius_mm = curvature.radius_mm;
+  FRACRECON_ASSIGN_OR_RETURN(out.curvature, surface::ComputeCurvature(mesh, curvature, progress.Sub(0.0, 0.7)));
   out.timings_s.emplace_back("curvature", Seconds(t0));
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("partition"));
 

@@ -31,7 +31,17 @@ struct PartitionOptions {
   // A face is on a ridge band when at least this many of its corners are
   // ridge vertices (1..3). 2 keeps bands thin; 1 closes more ridge gaps.
   int ridge_corners_per_face = 2;
+  // Curvature fit radius relative to the mesh's resolution: the fit uses
+  // max(curvature.radius_mm, curvature_radius_edges * mean edge length).
+  // A decimated segmented surface (edges ~1.3 mm) has too few vertices
+  // within 1.5 mm for the quadric fit on its smooth parts (curvature 0
+  // there) and rough fracture faces read as ridges everywhere, so patches
+  // spanned fracture and periosteum (decision 0035). 0 disables. Valid [0, 10].
+  double curvature_radius_edges = 0.0;
 };
+
+// Mean edge length of a mesh (mm), each edge counted once per face side.
+double MeanEdgeLength(const Mesh& mesh);
 
 struct SurfacePartition {
   std::vector<int> face_patch;  // #F: patch index 0..patch_count-1
@@ -41,6 +51,8 @@ struct SurfacePartition {
   std::vector<uint8_t> vertex_ridge;   // #V: 1 on a ridge
   std::vector<uint8_t> face_ridge;     // #F: 1 on a ridge band
   surface::Curvature curvature;        // per vertex, as used
+  double curvature_radius_mm = 0.0;    // the fit radius used
+  double mean_edge_mm = 0.0;
   int patches_before_merge = 0;
   std::vector<std::pair<std::string, double>> timings_s;
 };

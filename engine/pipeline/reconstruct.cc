@@ -189,7 +189,12 @@ Status WriteSolveJson(const solve::SolveResult& s, const fs::path& path) {
         {"intact_to_fractured", Matrix(t.intact_to_fractured)}, {"mirror", Matrix(t.mirror)},
         {"mirrored_to_fractured", Matrix(t.mirrored_to_fractured.ToMatrix4())},
         {"residual_point_mean_mm", t.residual_point_mean_mm}, {"icp_iterations", t.icp_iterations},
-        {"icp_stop_reason", t.icp_stop_reason}}},
+        {"icp_stop_reason", t.icp_stop_reason},
+        // The distal fit and the thresholds it set (decision 0012).
+        {"distal_fit", t.distal_fit}, {"distal_points", t.distal_points}, {"distal_note", t.distal_note},
+        {"distal_residual_mean_mm", t.distal_residual_mean_mm},
+        {"whole_base_residual_mean_mm", t.whole_base_residual_mean_mm}, {"ambiguity_note", t.ambiguity_note},
+        {"stage_thresholds_mm", t.stage_thresholds_mm}, {"threshold_scale", t.threshold_scale}}},
       {"base", SolveFragmentJson(s.base)},
       {"fragments", fragments},
       {"global_alignment",
@@ -556,6 +561,20 @@ Status LoadSolveArtifacts(const fs::path& dir, const ReconstructOptions& options
   tr.residual_point_mean_mm = t.value("residual_point_mean_mm", 0.0);
   tr.icp_iterations = t.value("icp_iterations", 0);
   tr.icp_stop_reason = t.value("icp_stop_reason", "");
+  // Absent before decision 0012 (older result directories): the defaults.
+  tr.distal_fit = t.value("distal_fit", false);
+  tr.distal_points = t.value("distal_points", 0);
+  tr.distal_note = t.value("distal_note", "");
+  tr.distal_residual_mean_mm = t.value("distal_residual_mean_mm", 0.0);
+  tr.whole_base_residual_mean_mm = t.value("whole_base_residual_mean_mm", 0.0);
+  tr.ambiguity_note = t.value("ambiguity_note", "");
+  tr.threshold_scale = t.value("threshold_scale", 1.0);
+  if (t.contains("stage_thresholds_mm") && t["stage_thresholds_mm"].is_array() &&
+      t["stage_thresholds_mm"].size() == 3) {
+    for (size_t i = 0; i < 3; ++i) tr.stage_thresholds_mm[i] = t["stage_thresholds_mm"][i].is_number()
+                                                                     ? t["stage_thresholds_mm"][i].get<double>()
+                                                                     : 0.0;
+  }
   FRACRECON_ASSIGN_OR_RETURN(tr.mesh, io::ReadStl(dir / "template.stl"));
 
   FRACRECON_ASSIGN_OR_RETURN(s.base, SolveFragmentFromJson(doc["base"], where + ": base"));

@@ -9,7 +9,9 @@
 // Issue 4 targets (accuracy >= 92 %, recall >= 85 % per class, case fracture
 // area within 5 %) are asserted only where the method meets them today (see
 // docs/decisions/0034); the rest are recorded as figures in the test log, not
-// loosened into weaker assertions.
+// loosened into weaker assertions. The rim growth and the resolution-scaled
+// curvature radius (0035) are unit-tested in label_regularization_test.cc
+// and partition_test.cc.
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -105,7 +107,8 @@ TEST(SegmentedAccuracy, Seed8TrainedLikeThePipeline) {
 
   // Met today: periosteal recall.
   EXPECT_GE(all.Recall(SurfaceClass::kPeriosteal), 0.85);
-  // Not met today (0034), so not asserted: accuracy >= 0.92, fracture and
+  // Not met today (0034, 0035: seed 8 accuracy 0.908, recall F 0.843 / A
+  // 0.026, fracture -5.1 %), so not asserted: accuracy >= 0.92, fracture and
   // articular recall >= 0.85, case fracture area within 5 %.
 }
 

@@ -113,6 +113,41 @@ TEST(PartitionSurface, TinyPatchesAreMerged) {
   EXPECT_GE(p->patches_before_merge, 6);
 }
 
+TEST(MeanEdgeLength, UnitGridOfSplitSquares) {
+  // Each unit square is two triangles: edges 1, 1 and sqrt(2) per triangle.
+  const Mesh box = testing::MakeGridBox(Eigen::Vector3d::Zero(), Eigen::Vector3d(10, 10, 10), 10);
+  EXPECT_NEAR(MeanEdgeLength(box), (2.0 + std::sqrt(2.0)) / 3.0, 1e-9);
+  EXPECT_EQ(MeanEdgeLength(Mesh{}), 0.0);
+}
+
+TEST(PartitionSurface, CurvatureRadiusFollowsACoarseMesh) {
+  // A coarse sphere (edges ~5 mm, like a decimated surface but coarser):
+  // within 1.5 mm of a vertex there are too few vertices for the quadric
+  // fit, so curvature reads 0; a radius of 2 mean edges recovers 1/r.
+  const Mesh sphere = MakeIcosphere(Eigen::Vector3d::Zero(), 20.0, 2);
+  const double edge = MeanEdgeLength(sphere);
+  ASSERT_GT(edge, 3.0);
+  auto fixed = PartitionSurface(sphere);
+  ASSERT_TRUE(fixed.ok()) << fixed.error().ToString();
+  EXPECT_DOUBLE_EQ(fixed->curvature_radius_mm, 1.5);
+  EXPECT_NEAR(fixed->curvature.mean.cwiseAbs().maxCoeff(), 0.0, 1e-12);
+  PartitionOptions options;
+  options.curvature_radius_edges = 2.0;
+  auto scaled = PartitionSurface(sphere, options);
+  ASSERT_TRUE(scaled.ok()) << scaled.error().ToString();
+  EXPECT_NEAR(scaled->curvature_radius_mm, 2.0 * edge, 1e-9);
+  EXPECT_NEAR(scaled->curvature.mean.mean(), 1.0 / 20.0, 0.01);
+  EXPECT_EQ(scaled->patch_count, 1);
+  // On a fine mesh the fixed radius wins: nothing changes.
+  const Mesh fine = MakeIcosphere(Eigen::Vector3d::Zero(), 10.0, 5);
+  ASSERT_LT(2.0 * MeanEdgeLength(fine), 1.5);
+  auto fine_scaled = PartitionSurface(fine, options);
+  ASSERT_TRUE(fine_scaled.ok());
+  EXPECT_DOUBLE_EQ(fine_scaled->curvature_radius_mm, 1.5);
+  options.curvature_radius_edges = -1.0;
+  EXPECT_FALSE(PartitionSurface(sphere, options).ok());
+}
+
 TEST(PartitionSurface, RejectsEmptyMesh) {
   const auto p = PartitionSurface(Mesh{});
   ASSERT_FALSE(p.ok());

@@ -1,0 +1,112 @@
+// Neighbour smoothing, patch vote and rim growth on small planar meshes
+// whose answers are known by construction.
+#include "engine/classify/label_regularization.h"
+
+#include <cmath>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "engine/partition/mesh_adjacency.h"
+
+namespace fracrecon::classify {
+namespace {
+
+// nx by ny unit squares in the z = 0 plane, two triangles each (face 2q and
+// 2q + 1 for square q = j * nx + i).
+Mesh PlanarGrid(int nx, int ny) {
+  Mesh m;
+  m.vertices.resize((nx + 1) * (ny + 1), 3);
+  for (int j = 0; j <= ny; ++j) {
+    for (int i = 0; i <= nx; ++i) m.vertices.row(j * (nx + 1) + i) << i, j, 0.0;
+  }
+  m.triangles.resize(2 * nx * ny, 3);
+  for (int j = 0; j < ny; ++j) {
+    for (int i = 0; i < nx; ++i) {
+      const int a = j * (nx + 1) + i, b = a + 1, c = a + nx + 2, d = a + nx + 1;
+      const int q = j * nx + i;
+      m.triangles.row(2 * q) << a, b, c;
+      m.triangles.row(2 * q + 1) << a, c, d;
+    }
+  }
+  return m;
+}
+
+Vertices Centroids(const Mesh& m) {
+  Vertices c(m.TriangleCount(), 3);
+  for (int f = 0; f < m.TriangleCount(); ++f) {
+    c.row(f) = (m.vertices.row(m.triangles(f, 0)) + m.vertices.row(m.triangles(f, 1)) +
+                m.vertices.row(m.triangles(f, 2))) /
+               3.0;
+  }
+  return c;
+}
+
+TEST(GrowFractureIntoRidges, ReachesIntoTheRidgeBandOnlyAndOnlyAsFarAsAllowed) {
+  // 20 x 10 mm: fracture for x < 5, periosteal elsewhere; a ridge band at
+  // 5 <= x < 9 (touching the fracture) and another at 13 <= x < 15 (not
+  // touching it); the band's top rows (y >= 8) are articular.
+  const Mesh m = PlanarGrid(20, 10);
+  const Vertices c = Centroids(m);
+  const int nf = m.TriangleCount();
+  std::vector<SurfaceClass> cls(static_cast<size_t>(nf), SurfaceClass::kPeriosteal);
+  std::vector<uint8_t> ridge(static_cast<size_t>(nf), 0);
+  for (int f = 0; f < nf; ++f) {
+    const double x = c(f, 0), y = c(f, 1);
+    if (x < 5) cls[static_cast<size_t>(f)] = SurfaceClass::kFracture;
+    if ((x >= 5 && x < 9) || (x >= 13 && x < 15)) ridge[static_cast<size_t>(f)] = 1;
+    if (x >= 5 && x < 9 && y >= 8) cls[static_cast<size_t>(f)] = SurfaceClass::kArticular;
+  }
+  const auto nb = partition::ComputeFaceNeighbours(m);
+  const Eigen::VectorXd areas = FaceAreas(m);
+
+  std::vector<SurfaceClass> none = cls;
+  EXPECT_EQ(GrowFractureIntoRidges(nb, c, areas, ridge, 0.0, none), 0.0);
+  EXPECT_EQ(none, cls);
+
+  std::vector<SurfaceClass> grown = cls;
+  const double area = GrowFractureIntoRidges(nb, c, areas, ridge, 2.0, grown);
+  EXPECT_GT(area, 0.0);
+  double relabelled = 0.0;
+  for (int f = 0; f < nf; ++f) {
+    const double x = c(f, 0), y = c(f, 1);
+    const SurfaceClass before = cls[static_cast<size_t>(f)], after = grown[static_cast<size_t>(f)];
+    if (before != after) {
+      relabelled += areas(f);
+      EXPECT_EQ(before, SurfaceClass::kPeriosteal);
+      EXPECT_EQ(after, SurfaceClass::kFracture);
+      // Geodesic reach >= straight distance from the last fracture centroid (x = 4.67).
+      EXPECT_LE(x, 4.67 + 2.0 + 1e-9) << "face " << f;
+      EXPECT_EQ(ridge[static_cast<size_t>(f)], 1);
+    }
+    // Within 1.1 mm of the fracture along the band every periosteal face turns.
+    if (x < 5.75 && x >= 5 && y < 7) {
+      EXPECT_EQ(after, SurfaceClass::kFracture) << "face " << f;
+    }
+    if (before == SurfaceClass::kArticular) {
+      EXPECT_EQ(after, SurfaceClass::kArticular);
+    }
+    if (x >= 13) {
+      EXPECT_EQ(after, SurfaceClass::kPeriosteal) << "the detached band stays";
+    }
+    if (x >= 9 && x < 13) {
+      EXPECT_EQ(after, before) << "no growth off the ridge band";
+    }
+  }
+  EXPECT_DOUBLE_EQ(area, relabelled);
+}
+
+TEST(VotePatches, PurePatchTakesItsMajorityMixedPatchKeepsItsFaces) {
+  const Mesh m = PlanarGrid(4, 1);  // 8 faces of 0.5 mm2
+  const Eigen::VectorXd areas = FaceAreas(m);
+  const std::vector<int> patch{0, 0, 0, 0, 1, 1, 1, 1};
+  std::vector<SurfaceClass> cls{SurfaceClass::kFracture,   SurfaceClass::kFracture,  SurfaceClass::kFracture,
+                                SurfaceClass::kPeriosteal, SurfaceClass::kFracture,  SurfaceClass::kFracture,
+                                SurfaceClass::kArticular,  SurfaceClass::kArticular};
+  EXPECT_EQ(VotePatches(patch, 2, areas, cls, {.min_purity = 0.7}), 1);
+  for (int f = 0; f < 4; ++f) EXPECT_EQ(cls[static_cast<size_t>(f)], SurfaceClass::kFracture);
+  EXPECT_EQ(cls[6], SurfaceClass::kArticular);  // 50 %: below purity, kept per face
+}
+
+}  // namespace
+}  // namespace fracrecon::classify
