@@ -1,13 +1,10 @@
 #include "server/dicom/dicom_receiver.h"
 
 #include <atomic>
-#include <set>
 #include <random>
+#include <set>
 #include <thread>
 
-#include <dcmtk/dcmdata/dcdatset.h>
-#include <dcmtk/dcmdata/dcdeftag.h>
-#include <dcmtk/dcmdata/dcfilefo.h>
 #include <dcmtk/dcmdata/dcuid.h>
 #include <dcmtk/dcmnet/diutil.h>
 #include <dcmtk/dcmnet/scp.h>
