@@ -314,6 +314,8 @@ int main(int argc, char** argv) {
   app.add_option("--merge-gap-share", g_options.segment.merge_max_gap_share, "SegmentOptions::merge_max_gap_share");
   app.add_option("--gap-fraction", g_options.segment.gaps.contrast_fraction, "GapOptions::contrast_fraction");
   app.add_option("--gap-min-hu", g_options.segment.gaps.min_contrast_hu, "GapOptions::min_contrast_hu");
+  app.add_option("--gap-dense-fraction", g_options.segment.gaps.dense_side_fraction, "GapOptions::dense_side_fraction");
+  app.add_option("--gap-step-mm", g_options.segment.gaps.min_step_mm, "GapOptions::min_step_mm (0 = one voxel)");
   app.add_flag("--verbose", g_verbose, "phantom mode: print levels and what each region holds");
   app.add_flag("!--no-gaps", g_options.segment.split_at_gaps, "SegmentOptions::split_at_gaps off");
   std::vector<std::string> only;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -24,6 +25,12 @@ Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const
         const int first = di != 0 ? di : (dj != 0 ? dj : dk);
         if (first > 0) directions[static_cast<size_t>(count++)] = d;
       }
+  // Steps of about min_step_mm whatever the voxel size (see the header):
+  // each lattice direction is taken as a multiple of itself.
+  for (auto& d : directions) {
+    const double step_mm = d.cast<double>().cwiseProduct(smoothed.geometry.spacing_mm).norm();
+    d *= static_cast<int>(std::clamp(std::lround(options.min_step_mm / std::max(step_mm, 1e-6)), 1L, 4L));
+  }
   const int radius = std::clamp(options.max_radius_voxels, 1, 3);
   const float soft = static_cast<float>(levels.soft_tissue_hu);
   const float fraction = static_cast<float>(options.contrast_fraction);

@@ -28,10 +28,21 @@ struct GapOptions {
   double contrast_fraction = 0.25;
   double min_contrast_hu = 120.0;
   int max_radius_voxels = 2;
+  // A "voxel" step above is a lattice step repeated to about min_step_mm
+  // (round(min_step_mm / step), at least 1, at most 4): the valley of a
+  // sub-millimetre gap is as wide as the blur (PSF and smoothing, ~0.8 mm
+  // sigma), a physical width, so on 0.4 mm voxels two single steps stay in
+  // its flanks and never reach the bone on either side. On 0.8 mm voxels, the
+  // resolution the rule was measured on, a step is one voxel.
+  double min_step_mm = 0.8;
   // The darker side is at least bone threshold + dense_side_fraction *
   // (cortical threshold - bone threshold): dense bone (cortex, subchondral
-  // plate) on both sides. In [0, 1].
-  double dense_side_fraction = 1.0;
+  // plate) on both sides. In [0, 1]. 0.6, not 1: a thin cortex (the distal
+  // fibula, a fragment's rim) peaks after the blur at 600-700 HU, below a
+  // scan's cortical threshold of ~800 HU, so at 1 a 2 mm gap between two
+  // such shells (valley ~200 HU) was no gap and the bones merged; cancellous
+  // sides (~260 HU) stay far below 0.6 (decision 0052).
+  double dense_side_fraction = 0.6;
 };
 
 // 1 where `candidates` is set and the voxel is a gap voxel. Parallel (TBB) over slices.

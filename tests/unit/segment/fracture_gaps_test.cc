@@ -47,6 +47,50 @@ TEST(FractureGaps, FindsTheCrackBetweenTwoSlabsAndNothingInsideOne) {
   EXPECT_GT(smoothed->at(mid, 10, 10), 130.0f);
 }
 
+// Two thin cortical shells (0.8 mm at 1200 HU over 260 HU cancellous bone)
+// facing each other across 2 mm of soft tissue, on 0.4 mm voxels and blurred
+// like a scan (PSF and smoothing, 0.8 mm): the shells peak below the
+// cortical threshold and the gap stays above the bone threshold, as between
+// a distal fibula and a fragment on a clinical scan (decision 0052). The gap
+// is found; it was not when the darker side had to reach the cortical
+// threshold, nor with single-voxel steps (0.8 mm: inside the valley).
+TEST(FractureGaps, FindsAWideGapBetweenThinShellsOnFineVoxels) {
+  ImageGeometry g;
+  g.size = {40, 16, 16};
+  g.spacing_mm = {0.4, 0.4, 0.4};
+  g.origin_mm = {-8, -3, -3};
+  Volume ct(g, 40);
+  for (int k = 0; k < g.size.z(); ++k)
+    for (int j = 0; j < g.size.y(); ++j)
+      for (int i = 0; i < g.size.x(); ++i) {
+        const double x = std::abs(g.IndexToWorld(Eigen::Vector3d(i, j, k)).x());
+        // Voxel centres at |x| = 1.2 and 1.6 mm (bounds off the grid points).
+        if (x > 1.1 && x < 1.7) ct.at(i, j, k) = 1200;
+        else if (x >= 1.7 && x < 7.0) ct.at(i, j, k) = 260;
+      }
+  const auto smoothed = SmoothGaussian(ct, 0.8);
+  ASSERT_TRUE(smoothed.ok());
+  const ScanLevels levels{.soft_tissue_hu = 40, .soft_tissue_sigma_hu = 10, .bone_threshold_hu = 138,
+                          .cortical_threshold_hu = 800};
+  const int mid = static_cast<int>(std::lround((0.0 - g.origin_mm.x()) / g.spacing_mm.x()));
+  const int shell = static_cast<int>(std::lround((1.3 - g.origin_mm.x()) / g.spacing_mm.x()));
+  ASSERT_GT(smoothed->at(mid, 8, 8), levels.bone_threshold_hu);     // the gap joins the shells as bone
+  ASSERT_LT(smoothed->at(shell, 8, 8), levels.cortical_threshold_hu);  // thin shells are not "cortical"
+  Mask candidates(g, 0);
+  for (size_t i = 0; i < candidates.voxels.size(); ++i) candidates.voxels[i] = smoothed->voxels[i] >= 138;
+  auto in_gap = [&](const Mask& gaps) {
+    int count = 0;
+    for (int k = 2; k < g.size.z() - 2; ++k)
+      for (int j = 2; j < g.size.y() - 2; ++j)
+        for (int i = 0; i < g.size.x(); ++i)
+          count += gaps.at(i, j, k) && std::abs(g.IndexToWorld(Eigen::Vector3d(i, j, k)).x()) < 0.5;
+    return count;
+  };
+  EXPECT_GE(in_gap(FindFractureGaps(*smoothed, candidates, levels)), 12 * 12);
+  EXPECT_EQ(in_gap(FindFractureGaps(*smoothed, candidates, levels, {.dense_side_fraction = 1.0})), 0);
+  EXPECT_EQ(in_gap(FindFractureGaps(*smoothed, candidates, levels, {.min_step_mm = 0.0})), 0);
+}
+
 // Cancellous bone (300 HU) with trabecular troughs (fatty spheres of 0.8 mm
 // radius at -50 HU, after the blur valleys deep in every direction), crossed by a cortical
 // plate (1500 HU) with a 1.2 mm crack of soft tissue: the crack is a gap, the troughs between
@@ -69,7 +113,12 @@ TEST(FractureGaps, TroughsBetweenCancellousSidesAreNotGaps) {
       }
   const auto smoothed = SmoothGaussian(ct, 0.5);
   ASSERT_TRUE(smoothed.ok());
-  ScanLevels levels{.soft_tissue_hu = 40, .soft_tissue_sigma_hu = 10, .bone_threshold_hu = 130, .cortical_threshold_hu = 500};
+  // The cortical threshold of a scan whose cortex is 1500 HU over 300 HU
+  // cancellous bone (Otsu lands near their midpoint; the phantoms get
+  // ~800). At 500, the cancellous level would sit 44 % of the way from the
+  // bone to the cortical threshold and a trough against the plate's underside
+  // had a "dense" cancellous side (0.6 of the way, decision 0052).
+  ScanLevels levels{.soft_tissue_hu = 40, .soft_tissue_sigma_hu = 10, .bone_threshold_hu = 130, .cortical_threshold_hu = 800};
   Mask candidates(g, 1);
   const Mask gaps = FindFractureGaps(*smoothed, candidates, levels);
   int in_troughs = 0, in_crack = 0;
