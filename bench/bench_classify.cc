@@ -3,7 +3,7 @@
 // trained on the case's own CTs, scored against the phantom's per-face truth.
 //
 //   bench_classify [--seeds N] [--first-seed S] [--fragments K]
-//                  [--hu-offset HU] [--noise-scale X] [--segmented] [--features]
+//                  [--hu-offset HU] [--noise-scale X] [--size small|clinical] [--segmented] [--features]
 //                  [--intact-from-segmentation] [--align [--edge-search MM]]
 //                  [--no-intact-articular] [--fragment-articular]
 //                  [--rim-growth MM] [--coarse-purity P] [--coarse-edge MM] [--coarse-no-align]
@@ -106,6 +106,9 @@ int main(int argc, char** argv) {
   app.add_option("--fragments", fragments, "tibial fragments per case")->check(CLI::Range(3, 12));
   app.add_option("--hu-offset", hu_offset, "HU offset of both scans (scanner difference)");
   app.add_option("--noise-scale", noise_scale, "noise sigma multiplier")->check(CLI::Range(0.0, 8.0));
+  std::string size = "small";
+  app.add_option("--size", size, "phantom size: small (256x256x120, 0.8 mm) or clinical (512x512x250, 0.4 mm)")
+      ->check(CLI::IsMember({"small", "clinical"}));
   app.add_flag("--segmented", segmented, "also classify segmented surfaces (nearest-truth-face labels)");
   app.add_flag("--intact-from-segmentation", intact_from_segmentation,
                "intact tibia surface from the segment stage instead of the phantom's truth");
@@ -151,7 +154,7 @@ int main(int argc, char** argv) {
   for (int s = first_seed; s < first_seed + seeds; ++s) {
     phantom::PhantomOptions po;
     po.seed = static_cast<uint64_t>(s);
-    po.size = phantom::PhantomSize::kSmall;
+    po.size = size == "clinical" ? phantom::PhantomSize::kClinical : phantom::PhantomSize::kSmall;
     po.fragments = fragments;
     po.appearance.hu_offset_hu = hu_offset;
     po.appearance.noise_sigma_hu *= noise_scale;
