@@ -194,6 +194,8 @@ Status WriteSolveJson(const solve::SolveResult& s, const fs::path& path) {
         {"distal_fit", t.distal_fit}, {"distal_points", t.distal_points}, {"distal_note", t.distal_note},
         {"distal_residual_mean_mm", t.distal_residual_mean_mm},
         {"whole_base_residual_mean_mm", t.whole_base_residual_mean_mm}, {"ambiguity_note", t.ambiguity_note},
+        {"rotation_deg", t.rotation_deg}, {"candidates_beyond_prior", t.candidates_beyond_prior},
+        {"prior_note", t.prior_note},
         {"stage_thresholds_mm", t.stage_thresholds_mm}, {"threshold_scale", t.threshold_scale}}},
       {"base", SolveFragmentJson(s.base)},
       {"fragments", fragments},
@@ -568,6 +570,9 @@ Status LoadSolveArtifacts(const fs::path& dir, const ReconstructOptions& options
   tr.distal_residual_mean_mm = t.value("distal_residual_mean_mm", 0.0);
   tr.whole_base_residual_mean_mm = t.value("whole_base_residual_mean_mm", 0.0);
   tr.ambiguity_note = t.value("ambiguity_note", "");
+  tr.rotation_deg = t.value("rotation_deg", 0.0);
+  tr.candidates_beyond_prior = t.value("candidates_beyond_prior", 0);
+  tr.prior_note = t.value("prior_note", "");
   tr.threshold_scale = t.value("threshold_scale", 1.0);
   if (t.contains("stage_thresholds_mm") && t["stage_thresholds_mm"].is_array() &&
       t["stage_thresholds_mm"].size() == 3) {

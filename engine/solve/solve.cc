@@ -358,6 +358,7 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   ta.distal_length_mm = options.template_distal_length_mm;
   ta.ambiguity_distance_mm = options.template_ambiguity_distance_mm;
   ta.ambiguity_ratio = options.template_ambiguity_ratio;
+  if (input.mirror_intact) ta.max_rotation_deg = options.template_max_rotation_deg;
   FRACRECON_ASSIGN_OR_RETURN(const TemplateAlignment alignment,
                              AlignTemplateToBase(tm, p.base.model, ta, progress.Sub(0.3, 0.4)));
   const RigidTransform base_pose = alignment.base_to_template;
@@ -379,6 +380,10 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   tr.whole_base_residual_mean_mm = alignment.whole_base_residual.mean_abs_distance_mm;
   tr.candidates = alignment.candidates;
   tr.ambiguity_note = alignment.ambiguity_note;
+  tr.rotation_deg = alignment.rotation_deg;
+  tr.candidates_beyond_prior = alignment.candidates_beyond_prior;
+  tr.prior_note = alignment.prior_note;
+  if (!tr.prior_note.empty()) spdlog::warn("solve: template pose: {}", tr.prior_note);
   if (!tr.ambiguity_note.empty()) spdlog::warn("solve: template pose ambiguous: {}", tr.ambiguity_note);
   // Residual-scaled thresholds: a contralateral template that fits the base
   // near the fracture only to r mm cannot be asked to fit a fragment to γ.

@@ -96,6 +96,12 @@ struct SolveOptions {
   // within the ratio of the chosen one's RMS (reported; see below). (0, inf), [1, inf)
   double template_ambiguity_distance_mm = 5.0;
   double template_ambiguity_ratio = 1.1;
+  // Patient-frame prior of the template alignment (TemplateAlignmentOptions::
+  // max_rotation_deg; used only when the intact tibia is mirrored, i.e. both
+  // are scans in patient coordinates). 0 = off. [0, 180] Off by default: at 60
+  // it undid the two half-turn template flips of the parametric asymmetric
+  // phantoms but put two exact-mirror fragments wrong (decision 0013).
+  double template_max_rotation_deg = 0.0;
   // Residual-scaled staged thresholds: the fragments' thresholds are
   // stage_thresholds_gamma · γ_eff with γ_eff = max(γ, k · r / t_3), where r is
   // the template's residual on the distal fit samples (mean |point-to-plane|),
@@ -215,6 +221,12 @@ struct TemplateSolveResult {
   double whole_base_residual_mean_mm = 0.0;
   std::vector<TemplateCandidateFit> candidates;  // the refined coarse candidates (distal fit)
   std::string ambiguity_note;                    // another coarse candidate fits about as well, far away
+  // The patient-frame prior (SolveOptions::template_max_rotation_deg): the
+  // template pose's rotation from the patient frame, the coarse candidates it
+  // set aside, and a note when it could not hold (decision 0013).
+  double rotation_deg = 0.0;
+  int candidates_beyond_prior = 0;
+  std::string prior_note;
   // The fragments' staged thresholds (mm) and γ_eff / γ.
   std::array<double, 3> stage_thresholds_mm = {0, 0, 0};
   double threshold_scale = 1.0;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -38,6 +39,28 @@ std::vector<RigidTransform> PrincipalAxesPoses(const OrientedPoints& base, const
     poses.push_back(t);
   }
   return poses;
+}
+
+double RotationAngleDeg(const RigidTransform& t) {
+  const double c = std::clamp((t.rotation.trace() - 1.0) / 2.0, -1.0, 1.0);
+  return std::acos(c) * 180.0 / std::numbers::pi;
+}
+
+// The patient-frame candidate: the least rotation that lays the base's long
+// axis on the template's, centroids matched. The roll about the shaft is the
+// patient frame's; the principal axes' roll is arbitrary when the section's
+// two axes are nearly equal.
+RigidTransform LongAxisPose(const OrientedPoints& base, const OrientedPoints& templ) {
+  Eigen::Vector3d cb, ct;
+  Eigen::Matrix3d eb, et;
+  WeightedAxes(base, cb, eb);
+  WeightedAxes(templ, ct, et);
+  const Eigen::Vector3d from = eb.col(0);
+  const Eigen::Vector3d to = from.dot(et.col(0)) >= 0 ? Eigen::Vector3d(et.col(0)) : Eigen::Vector3d(-et.col(0));
+  RigidTransform t;
+  t.rotation = Eigen::Quaterniond::FromTwoVectors(from, to).toRotationMatrix();
+  t.translation = ct - t.rotation * cb;
+  return t;
 }
 
 // The base's outer samples within distal_length_mm of its fracture surface
@@ -84,6 +107,7 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
       for (const RigidTransform& t : PrincipalAxesPoses(base.dense, template_model.dense)) {
         candidates.push_back({t, "principal_axes", {}});
       }
+      if (options.max_rotation_deg > 0) candidates.push_back({LongAxisPose(base.dense, template_model.dense), "long_axis", {}});
     }
   }
   if (candidates.empty()) {
@@ -101,8 +125,26 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
     }
     return 1e300;
   };
+  // The patient-frame prior: candidates beyond it compete only when no
+  // candidate is within it.
+  std::vector<uint8_t> eligible(candidates.size(), 1);
+  if (options.max_rotation_deg > 0 && !options.given_pose) {
+    int within = 0;
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      eligible[i] = RotationAngleDeg(candidates[i].pose) <= options.max_rotation_deg;
+      within += eligible[i];
+    }
+    out.candidates_beyond_prior = static_cast<int>(candidates.size()) - within;
+    if (within == 0) {
+      std::fill(eligible.begin(), eligible.end(), uint8_t{1});
+      out.prior_note = "no coarse pose within " + std::to_string(static_cast<int>(options.max_rotation_deg)) +
+                       " deg of the patient frame; all candidates competed";
+    }
+  }
   size_t best = 0;
-  for (size_t i = 1; i < candidates.size(); ++i) {
+  while (!eligible[best]) ++best;
+  for (size_t i = best + 1; i < candidates.size(); ++i) {
+    if (!eligible[i]) continue;
     const auto& a = candidates[i].outcome;
     const auto& b = candidates[best].outcome;
     if (rank(a) > rank(b) || (rank(a) == rank(b) && last_error(a) < last_error(b))) best = i;
@@ -157,6 +199,9 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
   const size_t chosen_index = best;
   if (distal_usable) {
     for (size_t i = 0; i < candidates.size(); ++i) {
+      // Candidates beyond the prior are compared too: one that fits about as
+      // well says the surface alone does not pin the pose (then the
+      // fragments' thresholds are not widened, see solve.cc).
       if (rank(candidates[i].outcome) != rank(candidates[best].outcome)) continue;
       const Fit f = i == best ? fit : refine(candidates[i]);
       const double apart = MeanPoseDistance(distal, f.pose, fit.pose);
@@ -180,6 +225,14 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
   out.distal_fit = fit.distal_kept;
   if (!fit.note.empty()) out.distal_note = fit.note;
   out.base_to_template = fit.pose;
+  out.rotation_deg = RotationAngleDeg(fit.pose);
+  if (options.max_rotation_deg > 0 && !options.given_pose && out.prior_note.empty() &&
+      out.rotation_deg > options.max_rotation_deg) {
+    char note[160];
+    std::snprintf(note, sizeof note, "the refined template pose is rotated %.0f deg from the patient frame (prior %.0f deg)",
+                  out.rotation_deg, options.max_rotation_deg);
+    out.prior_note = note;
+  }
   out.whole_base_residual = EvaluateAlignment(base.dense, target, fit.whole.transform, gate);
   out.residual = EvaluateAlignment(base.dense, target, out.base_to_template, gate);
   out.distal_residual =

@@ -53,6 +53,16 @@ struct TemplateAlignmentOptions {
   // times its RMS makes the template's pose ambiguous. (0, inf), [1, inf)
   double ambiguity_distance_mm = 5.0;
   double ambiguity_ratio = 1.1;
+  // Patient-frame prior: both scans are in patient coordinates (LPS) and the
+  // template is the intact tibia mirrored across the sagittal plane, so the
+  // base → template rotation is the legs' difference in pose: some degrees to
+  // a few tens (rotation of the leg), never a half turn about the shaft. Coarse
+  // candidates rotated by more than this (degrees) are not chosen while one
+  // within it exists, and one more candidate joins the principal axes: the
+  // base's long axis laid on the template's with the least rotation (the
+  // roll is the patient frame's; docs/decisions/0013). 0 = no prior (frames
+  // unrelated, e.g. a synthetic test). [0, 180]
+  double max_rotation_deg = 0.0;
 };
 
 // One coarse candidate that was refined (distal fit only): its route, how far
@@ -68,7 +78,7 @@ struct TemplateCandidateFit {
 
 struct TemplateAlignment {
   RigidTransform base_to_template;      // base fragment (fractured frame) → mirrored template frame
-  std::string coarse_method;            // "descriptors", "principal_axes", "given"
+  std::string coarse_method;            // "descriptors", "principal_axes", "long_axis", "given"
   bool passed_staged_test = false;      // the chosen coarse pose passed the staged ICP test
   IcpResult refine;                     // final ICP
   AlignmentStats residual;              // base outer vertices, point-to-plane, within residual_gate_mm
@@ -89,6 +99,12 @@ struct TemplateAlignment {
   AlignmentStats whole_base_residual;
   std::vector<TemplateCandidateFit> candidates;  // with the distal fit: every refined coarse candidate
   std::string ambiguity_note;                    // empty unless another candidate fits about as well far away
+  // The patient-frame prior (TemplateAlignmentOptions::max_rotation_deg): how
+  // many coarse candidates it set aside, and a note when every candidate was
+  // beyond it (then they all competed) or the refined pose ended beyond it.
+  int candidates_beyond_prior = 0;
+  std::string prior_note;
+  double rotation_deg = 0.0;  // rotation angle of base_to_template
 };
 
 Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model, const SurfaceModel& base,
