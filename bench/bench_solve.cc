@@ -13,7 +13,8 @@
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
-// ("summary ... le1 le2 wrong unplaced notfound").
+// ("summary ... le1 le2 wrong unplaced notfound ... template_rot_err_deg
+// truth_from_mirror_deg": the template's rotation error against the truth).
 //
 // Third mode, the solver alone on a phantom case's TRUE fragment surfaces and
 // classes (no segmentation or classification error; docs/decisions/0012):
@@ -131,12 +132,25 @@ int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& 
     }
   }
   const solve::TemplateSolveResult& tr = state.solution->template_result;
+  // The template's rotation error against the truth, and the truth's own
+  // rotation from the plain sagittal mirror (x -> -x): both maps include the
+  // mirror, so each product below is a proper rotation (decision 0013).
+  double template_rotation_error_deg = -1.0, truth_from_mirror_deg = -1.0;
+  if (const auto truth = io::ReadTruth(case_dir / "truth.json"); truth.ok()) {
+    const Eigen::Matrix3d a = truth->intact_to_fractured.topLeftCorner<3, 3>();
+    const Eigen::Matrix3d b = tr.intact_to_fractured.topLeftCorner<3, 3>();
+    const auto degrees = [](const Eigen::Matrix3d& r) {
+      return RigidTransform{.rotation = r}.AngleRad() * 180.0 / std::numbers::pi;
+    };
+    template_rotation_error_deg = degrees(a.inverse() * b);
+    truth_from_mirror_deg = degrees(Eigen::Vector3d(-1, 1, 1).asDiagonal() * a);
+  }
   std::printf(
       "summary %s le1 %d le2 %d mid %d wrong %d unplaced %d notfound %d residual %.3f distal %.3f "
-      "thresholds %.2f/%.2f/%.2f solve_s %.2f\n",
+      "thresholds %.2f/%.2f/%.2f solve_s %.2f template_rot_err_deg %.1f truth_from_mirror_deg %.1f\n",
       case_dir.filename().c_str(), le1, le1 + le2, mid, wrong, unplaced, notfound, tr.residual_mean_mm,
       tr.distal_residual_mean_mm, tr.stage_thresholds_mm[0], tr.stage_thresholds_mm[1],
-      tr.stage_thresholds_mm[2], state.solution->total_seconds);
+      tr.stage_thresholds_mm[2], state.solution->total_seconds, template_rotation_error_deg, truth_from_mirror_deg);
   return 0;
 }
 

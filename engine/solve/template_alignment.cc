@@ -11,55 +11,52 @@
 namespace fracrecon::solve {
 namespace {
 
-// Area-weighted centroid and principal axes (columns, largest variance first).
-void WeightedAxes(const OrientedPoints& p, Eigen::Vector3d& centroid, Eigen::Matrix3d& axes) {
+// Area-weighted centroid and principal axes of a point set.
+struct Axes {
+  Eigen::Vector3d centroid;
+  Eigen::Matrix3d axes;  // columns, largest variance first; a proper rotation
+};
+
+Axes WeightedAxes(const OrientedPoints& p) {
+  Axes a;
   const double total = p.areas.sum();
-  centroid = (p.points.transpose() * p.areas) / total;
+  a.centroid = (p.points.transpose() * p.areas) / total;
   Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
   for (int i = 0; i < p.size(); ++i) {
-    const Eigen::Vector3d d = p.points.row(i).transpose() - centroid;
+    const Eigen::Vector3d d = p.points.row(i).transpose() - a.centroid;
     cov += p.areas(i) * d * d.transpose();
   }
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-  for (int k = 0; k < 3; ++k) axes.col(k) = eig.eigenvectors().col(2 - k);
-  if (axes.determinant() < 0) axes.col(2) = -axes.col(2);
+  for (int k = 0; k < 3; ++k) a.axes.col(k) = eig.eigenvectors().col(2 - k);
+  if (a.axes.determinant() < 0) a.axes.col(2) = -a.axes.col(2);
+  return a;
 }
 
-std::vector<RigidTransform> PrincipalAxesPoses(const OrientedPoints& base, const OrientedPoints& templ) {
-  Eigen::Vector3d cb, ct;
-  Eigen::Matrix3d eb, et;
-  WeightedAxes(base, cb, eb);
-  WeightedAxes(templ, ct, et);
+std::vector<RigidTransform> PrincipalAxesPoses(const Axes& base, const Axes& templ) {
   std::vector<RigidTransform> poses;
   const double signs[4][3] = {{1, 1, 1}, {1, -1, -1}, {-1, 1, -1}, {-1, -1, 1}};
   for (const auto& s : signs) {
     RigidTransform t;
-    t.rotation = et * Eigen::Vector3d(s[0], s[1], s[2]).asDiagonal() * eb.transpose();
-    t.translation = ct - t.rotation * cb;
+    t.rotation = templ.axes * Eigen::Vector3d(s[0], s[1], s[2]).asDiagonal() * base.axes.transpose();
+    t.translation = templ.centroid - t.rotation * base.centroid;
     poses.push_back(t);
   }
   return poses;
 }
 
-double RotationAngleDeg(const RigidTransform& t) {
-  const double c = std::clamp((t.rotation.trace() - 1.0) / 2.0, -1.0, 1.0);
-  return std::acos(c) * 180.0 / std::numbers::pi;
-}
+double RotationAngleDeg(const RigidTransform& t) { return t.AngleRad() * 180.0 / std::numbers::pi; }
 
 // The patient-frame candidate: the least rotation that lays the base's long
 // axis on the template's, centroids matched. The roll about the shaft is the
 // patient frame's; the principal axes' roll is arbitrary when the section's
 // two axes are nearly equal.
-RigidTransform LongAxisPose(const OrientedPoints& base, const OrientedPoints& templ) {
-  Eigen::Vector3d cb, ct;
-  Eigen::Matrix3d eb, et;
-  WeightedAxes(base, cb, eb);
-  WeightedAxes(templ, ct, et);
-  const Eigen::Vector3d from = eb.col(0);
-  const Eigen::Vector3d to = from.dot(et.col(0)) >= 0 ? Eigen::Vector3d(et.col(0)) : Eigen::Vector3d(-et.col(0));
+RigidTransform LongAxisPose(const Axes& base, const Axes& templ) {
+  const Eigen::Vector3d from = base.axes.col(0);
+  const Eigen::Vector3d to = from.dot(templ.axes.col(0)) >= 0 ? Eigen::Vector3d(templ.axes.col(0))
+                                                              : Eigen::Vector3d(-templ.axes.col(0));
   RigidTransform t;
   t.rotation = Eigen::Quaterniond::FromTwoVectors(from, to).toRotationMatrix();
-  t.translation = ct - t.rotation * cb;
+  t.translation = templ.centroid - t.rotation * base.centroid;
   return t;
 }
 
@@ -104,10 +101,11 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
       if (out.descriptor_search.placed) candidates.push_back({out.descriptor_search.pose, "descriptors", {}});
     }
     if (options.coarse != TemplateCoarse::kDescriptors) {
-      for (const RigidTransform& t : PrincipalAxesPoses(base.dense, template_model.dense)) {
+      const Axes base_axes = WeightedAxes(base.dense), template_axes = WeightedAxes(template_model.dense);
+      for (const RigidTransform& t : PrincipalAxesPoses(base_axes, template_axes)) {
         candidates.push_back({t, "principal_axes", {}});
       }
-      if (options.max_rotation_deg > 0) candidates.push_back({LongAxisPose(base.dense, template_model.dense), "long_axis", {}});
+      if (options.max_rotation_deg > 0) candidates.push_back({LongAxisPose(base_axes, template_axes), "long_axis", {}});
     }
   }
   if (candidates.empty()) {
