@@ -16,13 +16,16 @@
 #include <sys/time.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <spdlog/spdlog.h>
@@ -169,6 +172,43 @@ void WriteSeeds(const fs::path& out) {
     std::ofstream(out / ("seed-" + std::to_string(i)), std::ios::binary) << seeds[i];
 }
 
+// A loopback connection to the server, or -1 (errno says why).
+int ConnectOnce() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  Require(fd >= 0, "socket");
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(static_cast<uint16_t>(world->rest->port()));
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  // A request the server waits on (an unfinished body, an event stream) is
+  // cut after this long; the server's own timeouts end its side.
+  timeval timeout{1, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+  ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &timeout, sizeof timeout);
+  // Closing with a reset leaves no TIME_WAIT: at hundreds of inputs a second
+  // the loopback's ephemeral ports would otherwise run out within a minute.
+  const linger reset{.l_onoff = 1, .l_linger = 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_LINGER, &reset, sizeof reset);
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0) return fd;
+  const int error = errno;
+  ::close(fd);
+  errno = error;
+  return -1;
+}
+
+// A refused connection is a finding (the accept loop died); a transient
+// shortage of local ports is not, so a few tries first.
+int ConnectToServer() {
+  for (int attempt = 0; attempt < 20; ++attempt) {
+    const int fd = ConnectOnce();
+    if (fd >= 0) return fd;
+    std::fprintf(stderr, "fuzz_rest_request: connect: %s\n", std::strerror(errno));
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  Require(false, "connect");
+  return -1;
+}
+
 // At exit (libFuzzer's -max_total_time), the server threads stop before
 // static destructors run under them.
 void TearDown() {
@@ -194,18 +234,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   Replace(request, "@TOKEN@", world->token);
   Replace(request, "@JOB@", world->job_id);
 
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  Require(fd >= 0, "socket");
-  sockaddr_in address{};
-  address.sin_family = AF_INET;
-  address.sin_port = htons(static_cast<uint16_t>(world->rest->port()));
-  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  // A request the server waits on (an unfinished body, an event stream) is
-  // cut after this long; the server's own timeouts end its side.
-  timeval timeout{1, 0};
-  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
-  ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &timeout, sizeof timeout);
-  Require(::connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0, "connect");
+  const int fd = ConnectToServer();
   size_t sent = 0;
   while (sent < request.size()) {
     const ssize_t n = ::send(fd, request.data() + sent, request.size() - sent, MSG_NOSIGNAL);
@@ -221,6 +250,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     response.append(buffer, static_cast<size_t>(n));
   }
   ::close(fd);
+  // Each input ends with the server idle again: a connection thread left
+  // running into the next input (an event stream) would have its live buffers
+  // counted as leaks of that input by libFuzzer's per-input leak check. The
+  // server's idle timeout bounds every connection, so this wait is bounded.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (world->rest->open_connections() > 0 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
   // Whatever came back is an HTTP response (or nothing: a request the parser
   // refused closes the connection).
   if (!response.empty() && response.rfind("HTTP/", 0) != 0) {

@@ -1,5 +1,6 @@
 #include "server/api/rest_server.h"
 
+#include <poll.h>
 #include <sys/socket.h>
 #include <sys/time.h>
 
@@ -470,6 +471,15 @@ struct RestServer::Impl {
     return Problem(req, {ApiCode::kNotFound, "no resource " + path});
   }
 
+  // Whether the client has closed its side. An event stream learns of a
+  // vanished client only when a write fails, which the 15 s keep-alive makes
+  // late: until then the thread and a connection slot stay taken. A FIN ends
+  // the stream, as in Go's net/http (an EventSource never half-closes).
+  static bool PeerHungUp(int fd) {
+    pollfd entry{.fd = fd, .events = POLLRDHUP, .revents = 0};
+    return ::poll(&entry, 1, 0) > 0 && (entry.revents & (POLLRDHUP | POLLHUP | POLLERR)) != 0;
+  }
+
   // Server-sent events: one "data:" line per JobEvent (JSON mapping), until the
   // job ends, the client goes away or the server stops.
   template <typename Stream>
@@ -491,7 +501,8 @@ struct RestServer::Impl {
     if (!send(snapshot.value()) || IsTerminal(snapshot->state)) return {};
     int64_t after = snapshot->sequence;
     auto last_write = std::chrono::steady_clock::now();
-    while (!stopping) {
+    const int fd = socket.lowest_layer().native_handle();
+    while (!stopping && !PeerHungUp(fd)) {
       const EventBatch batch = core.WaitEvents(job_id, after, std::chrono::milliseconds(250));
       for (const JobEvent& event : batch.events) {
         if (!send(event)) return {};
@@ -559,6 +570,12 @@ ApiResult<std::unique_ptr<RestServer>> RestServer::Start(ReconstructionService& 
 }
 
 RestServer::~RestServer() { Stop(); }
+
+int RestServer::open_connections() const {
+  std::lock_guard lock(impl_->mutex);
+  const auto open = static_cast<int64_t>(impl_->connections.size()) - static_cast<int64_t>(impl_->finished.size());
+  return static_cast<int>(std::max<int64_t>(open, 0));  // after Stop, connections is empty
+}
 
 void RestServer::Stop() {
   if (!impl_ || impl_->stopping.exchange(true)) return;

@@ -54,6 +54,9 @@ class RestServer {
   static ApiResult<std::unique_ptr<RestServer>> Start(ReconstructionService& core, const RestServerOptions& options);
   ~RestServer();
   int port() const { return port_; }
+  // Connections whose thread is still serving (an event stream counts until
+  // its client goes away); 0 once every client has been answered.
+  int open_connections() const;
   void Stop();
 
   struct Impl;

@@ -6,14 +6,17 @@
 // that writes one artifact, so that this tests the REST adapter and the job
 // machinery, not the later engine stages (server_grpc_test runs those).
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/read.hpp>
+#include <boost/asio/read_until.hpp>
 #include <boost/asio/write.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -365,6 +368,26 @@ TEST_F(ServerRestTest, ErrorsAreProblemDetails) {
             std::string::npos)
       << metrics.body;
   EXPECT_NE(metrics.body.find("fracrecon_jobs{state=\"created\"} 1"), std::string::npos) << metrics.body;
+}
+
+// A client that closes an event stream on a job that is still waiting frees
+// its connection thread and slot at once, not at the next keep-alive (15 s).
+TEST_F(ServerRestTest, EventStreamEndsWhenItsClientHangsUp) {
+  const std::string id = Call(http::verb::post, "/v1/jobs", "{}").Json()["job_id"];
+  asio::io_context io;
+  auto socket = OpenEvents(io, id);
+  std::string head;
+  boost::system::error_code ec;
+  asio::read_until(*socket, asio::dynamic_buffer(head), "\n\n", ec);  // the snapshot event
+  ASSERT_FALSE(ec) << ec.message();
+  EXPECT_NE(head.find("text/event-stream"), std::string::npos) << head;
+  EXPECT_GE(rest_->open_connections(), 1);
+  socket->close();
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (rest_->open_connections() > 0 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(rest_->open_connections(), 0) << "the stream outlived its client";
+  EXPECT_EQ(Call(http::verb::get, "/healthz").Json()["status"], "SERVING");
 }
 
 TEST_F(ServerRestTest, OpenApiDocumentParsesAndDescribesTheResources) {
