@@ -9,7 +9,7 @@
 // and classified surfaces (no segmentation re-run):
 //   bench_solve --resolve CASE_DIR RESULT_DIR OUT_DIR [--no-validation] [--whole-base] [--fixed-thresholds]
 //               [--distal MM] [--threshold-scale K] [--refuse-ambiguous-template]
-//               [--template-ambiguity-ratio R] [--template-max-rotation DEG]
+//               [--template-ambiguity-ratio R] [--template-max-rotation DEG] [--fragment-ambiguity-ratio R]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
@@ -21,6 +21,7 @@
 //   bench_solve --truth CASE_DIR INTACT_STL [--oracle] [--no-validation] [--whole-base]
 //               [--fixed-thresholds] [--keep-bias] [--distal MM] [--threshold-scale K]
 //               [--refuse-ambiguous-template] [--template-ambiguity-ratio R] [--template-max-rotation DEG]
+//               [--fragment-ambiguity-ratio R]
 // INTACT_STL is the intact tibia in the intact scan frame (a reconstruct's
 // intact/tibia.stl). --oracle gives every fragment its true pose as the
 // initial pose (the oracle floor: what the staged test and the refinement
@@ -62,6 +63,7 @@ struct ModeFlags {
   bool refuse_ambiguous = false;  // --refuse-ambiguous-template
   double ambiguity_ratio = -1.0;  // --template-ambiguity-ratio R
   double template_max_rotation = -1.0;  // --template-max-rotation DEG (0 = no patient-frame prior)
+  double fragment_ambiguity_ratio = -1.0;  // --fragment-ambiguity-ratio R (0 = no ambiguity refusal)
 };
 
 void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
@@ -76,6 +78,8 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   options.refuse_on_ambiguous_template = flags.refuse_ambiguous;
   if (flags.ambiguity_ratio >= 1.0) options.template_ambiguity_ratio = flags.ambiguity_ratio;
   if (flags.template_max_rotation >= 0) options.template_max_rotation_deg = flags.template_max_rotation;
+  if (flags.fragment_ambiguity_ratio == 0) options.ambiguity_distance_gamma = 0.0;
+  if (flags.fragment_ambiguity_ratio >= 1.0) options.ambiguity_error_ratio = flags.fragment_ambiguity_ratio;
 }
 
 int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& source,
@@ -370,6 +374,8 @@ int main(int argc, char** argv) {
         flags.ambiguity_ratio = std::atof(argv[++i]);
       else if (a == "--template-max-rotation" && i + 1 < argc)
         flags.template_max_rotation = std::atof(argv[++i]);
+      else if (a == "--fragment-ambiguity-ratio" && i + 1 < argc)
+        flags.fragment_ambiguity_ratio = std::atof(argv[++i]);
       else {
         std::fprintf(stderr, "bench_solve %s: unknown flag %s\n", argv[1], a.c_str());
         return 2;

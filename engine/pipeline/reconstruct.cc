@@ -166,7 +166,8 @@ json SolveFragmentJson(const solve::FragmentSolveResult& f) {
           {"validation", {{"rejected", f.rejected_by_validation}, {"rejected_by_check", {{"overlap", f.rejected_by_check[0]},
                           {"outside", f.rejected_by_check[1]}, {"slide", f.rejected_by_check[2]}}},
                           {"overlap_fraction", f.overlap_fraction}, {"outside_fraction", f.outside_fraction},
-                          {"slide_mm", f.slide_mm}, {"note", f.validation_note}}},
+                          {"slide_mm", f.slide_mm}, {"contact_fraction", f.contact_fraction},
+                          {"note", f.validation_note}}},
           {"timings_s", {{"matching", f.matching_seconds}, {"filtering", f.filtering_seconds},
                          {"hypotheses", f.hypotheses_seconds}, {"testing", f.testing_seconds}}},
           {"seconds", f.seconds}};

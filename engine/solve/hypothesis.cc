@@ -204,6 +204,7 @@ void CheckRivals(const std::vector<HypothesisOutcome>& outcomes, const OrientedP
     search.ambiguous = true;
     search.rival_distance_mm = d;
     search.rival_error_mm = q.stage_errors_mm[2];
+    search.rival_contact_fraction = q.validation.contact_fraction;
   }
 }
 
@@ -293,8 +294,10 @@ HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
     search.placed = false;
     char why[320];
     std::snprintf(why, sizeof why,
-                  "ambiguous: two poses %.1f mm apart both pass the staged ICP test (final errors %.2f and %.2f mm)%s",
+                  "ambiguous: two poses %.1f mm apart both pass the staged ICP test (final errors %.2f and %.2f mm, "
+                  "fracture contact %.2f and %.2f)%s",
                   search.rival_distance_mm, search.outcome.stage_errors_mm[2], search.rival_error_mm,
+                  search.outcome.validation.contact_fraction, search.rival_contact_fraction,
                   search.rival_probe == 1   ? "; the rival is the winner spun 180° about its surface normal"
                   : search.rival_probe == 2 ? "; the rival is the winner moved along the fit's weakest direction"
                                             : "");

@@ -128,6 +128,7 @@ struct HypothesisSearch {
   bool ambiguous = false;
   double rival_distance_mm = 0.0;
   double rival_error_mm = 0.0;
+  double rival_contact_fraction = 0.0;  // PoseValidation::contact_fraction of the rival (0 without validation)
   bool rival_from_symmetry_probe = false;
   int rival_probe = 0;  // 0 none / a tested hypothesis, 1 the 180° spin, 2 a weakest-mode step
 };

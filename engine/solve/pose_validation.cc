@@ -77,13 +77,13 @@ PoseValidation ValidatePose(const RigidTransform& pose, const PoseValidationInpu
                             const PoseValidationOptions& options) {
   PoseValidation v;
   v.checked = true;
+  std::vector<RigidTransform> inverse;  // template frame → each neighbour's frame
+  inverse.reserve(input.neighbours.size());
+  for (const SolidNeighbour& n : input.neighbours) inverse.push_back(n.pose.Inverse());
   // Overlap with the placed pieces.
   if (input.body != nullptr && input.body->size() > 0 && !input.neighbours.empty()) {
     const double depth_max2 = options.max_depth_mm * options.max_depth_mm;
     const double cos45 = std::sqrt(0.5);
-    std::vector<RigidTransform> inverse;
-    inverse.reserve(input.neighbours.size());
-    for (const SolidNeighbour& n : input.neighbours) inverse.push_back(n.pose.Inverse());
     int inside = 0;
     for (int i = 0; i < input.body->size(); ++i) {
       const Eigen::Vector3d p = pose.Apply(input.body->points.row(i).transpose());
@@ -102,6 +102,25 @@ PoseValidation ValidatePose(const RigidTransform& pose, const PoseValidationInpu
       }
     }
     v.overlap_fraction = static_cast<double>(inside) / input.body->size();
+  }
+  // Fracture faces against the placed pieces: a reduced fragment's fracture
+  // surface meets its neighbours' across the fracture line.
+  if (input.fracture != nullptr && input.fracture->size() > 0 && !input.neighbours.empty()) {
+    const double contact2 = options.contact_distance_mm * options.contact_distance_mm;
+    int touching = 0;
+    for (int i = 0; i < input.fracture->size(); ++i) {
+      const Eigen::Vector3d p = pose.Apply(input.fracture->points.row(i).transpose());
+      for (size_t j = 0; j < input.neighbours.size(); ++j) {
+        const SolidNeighbour& n = input.neighbours[j];
+        if (n.tree == nullptr || n.tree->size() == 0) continue;
+        const auto [q, d2] = n.tree->Nearest(inverse[j].Apply(p));
+        if (q >= 0 && d2 <= contact2) {
+          ++touching;
+          break;
+        }
+      }
+    }
+    v.contact_fraction = static_cast<double>(touching) / input.fracture->size();
   }
   // Fracture faces beyond the template surface.
   if (input.fracture != nullptr && input.fracture->size() > 0 && target.size() > 0) {

@@ -55,6 +55,10 @@ struct PoseValidationOptions {
   double slide_noise_floor_mm = 0.25;
   double max_slide_mm = 0.0;
   double slide_gate_mm = 2.0;  // correspondences for the normal matrix: nearest template point within this
+  // Contact: a fracture point touches a placed piece when that piece's surface
+  // is within this distance (the lucent gap, both faces' roughness and the
+  // segmentation's error). A figure, not a check: see CheckRivals. (0, inf)
+  double contact_distance_mm = 3.0;
 };
 
 struct PoseValidation {
@@ -63,6 +67,7 @@ struct PoseValidation {
   double overlap_fraction = 0.0;  // of body points inside a placed neighbour
   double outside_fraction = 0.0;  // of fracture points beyond the template surface
   double slide_mm = 0.0;          // weakest-direction displacement that raises the residual by its RMS
+  double contact_fraction = 0.0;  // of fracture points touching a placed neighbour (puzzle fit)
   std::string failed;             // "overlap", "outside", "slide" (first failed check), empty when passed
 };
 

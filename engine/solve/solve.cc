@@ -288,7 +288,8 @@ PoseValidationOptions MakeValidationOptions(const SolveOptions& o, double g) {
           .max_outside_fraction = o.max_outside_fraction,
           .slide_noise_floor_mm = 0.25 * g,
           .max_slide_mm = o.max_slide_gamma * g,
-          .slide_gate_mm = o.stage_thresholds_gamma[2] * 2.0 * g};
+          .slide_gate_mm = o.stage_thresholds_gamma[2] * 2.0 * g,
+          .contact_distance_mm = o.contact_distance_gamma * g};
 }
 
 void NoteValidation(const PoseValidation& v, FragmentSolveResult& r) {
@@ -296,9 +297,11 @@ void NoteValidation(const PoseValidation& v, FragmentSolveResult& r) {
   r.overlap_fraction = v.overlap_fraction;
   r.outside_fraction = v.outside_fraction;
   r.slide_mm = v.slide_mm;
+  r.contact_fraction = v.contact_fraction;
   char note[200];
-  std::snprintf(note, sizeof note, "overlap %.3f, fracture outside %.3f, slide %.2f mm%s%s", v.overlap_fraction,
-                v.outside_fraction, v.slide_mm, v.passed ? "" : "; failed: ", v.failed.c_str());
+  std::snprintf(note, sizeof note, "overlap %.3f, fracture outside %.3f, slide %.2f mm, contact %.3f%s%s",
+                v.overlap_fraction, v.outside_fraction, v.slide_mm, v.contact_fraction, v.passed ? "" : "; failed: ",
+                v.failed.c_str());
   r.validation_note = note;
 }
 

@@ -146,6 +146,9 @@ struct SolveOptions {
   double outside_tolerance_gamma = 2.0;       // (0, inf)
   double max_outside_fraction = 0.25;         // of its fracture-surface samples; [0, 1]
   double max_slide_gamma = 0.0;               // [0, inf)
+  // A fracture-surface sample touches a placed piece within this distance
+  // (PoseValidation::contact_fraction). (0, inf)
+  double contact_distance_gamma = 2.0;
   // The winner spun 180° about its mean outer normal is tested as a rival
   // (with the ambiguity check; see StagedTestOptions::symmetry_probe).
   bool symmetry_probe = true;
@@ -183,6 +186,7 @@ struct FragmentSolveResult {
   double overlap_fraction = -1.0;   // of surface samples inside the base or placed fragments
   double outside_fraction = -1.0;   // of fracture-surface samples beyond the template surface
   double slide_mm = -1.0;           // weakest-direction slide per residual RMS (large = the fit does not pin the pose)
+  double contact_fraction = -1.0;   // of fracture-surface samples touching the base or a placed fragment
   std::string validation_note;      // the figures in words
   // Per-step search time (s): spin-image matching, consistency filtering,
   // hypothesis grouping, staged testing (with validation and rivals).
