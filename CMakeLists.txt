@@ -1,4 +1,10 @@
 cmake_minimum_required(VERSION 3.22)
+# RelWithDebInfo with line tables only (-g1): every stack trace (sanitizers,
+# crashes, gdb backtraces) keeps file:line, and the build is about a third
+# faster with objects a tenth the size of full -g (docs/decisions/0080). A new
+# build directory picks this up; pass -DCMAKE_CXX_FLAGS_RELWITHDEBINFO to differ.
+set(CMAKE_C_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG" CACHE STRING "Flags for RelWithDebInfo builds (C)")
+set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG" CACHE STRING "Flags for RelWithDebInfo builds (C++)")
 # C is enabled because Debian's ITK config runs C checks.
 project(fracrecon VERSION 0.1.0 LANGUAGES C CXX)
 
@@ -23,6 +29,17 @@ if(FRACRECON_FUZZ)
 endif()
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# gold (binutils) links the ~90 executables, each against ITK/VTK/gRPC, in
+# about half the time of the default BFD ld (docs/decisions/0080).
+option(FRACRECON_GOLD "Link with gold when the toolchain has it" ON)
+if(FRACRECON_GOLD)
+  include(CheckLinkerFlag)
+  check_linker_flag(CXX "-fuse-ld=gold" FRACRECON_LINKER_GOLD)
+  if(FRACRECON_LINKER_GOLD)
+    add_link_options(-fuse-ld=gold)
+  endif()
+endif()
 
 # Warnings apply to our targets only; toolkit headers come in as SYSTEM.
 add_library(fracrecon_warnings INTERFACE)
