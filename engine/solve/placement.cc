@@ -53,6 +53,7 @@ Result<PlacementResult> PlaceFragment(const SurfaceModel& template_model, const 
   out.rejected_by_check = search.rejected_by_check;
   out.outcome = search.outcome;
   out.placed = search.placed;
+  out.ambiguous = search.ambiguous;
   if (search.placed) {
     out.winner = search.winner;
     out.winner_was_given_pose = search.winner < static_cast<int>(given_poses.size());

@@ -30,6 +30,7 @@ struct PlacementResult {
   bool placed = false;
   RigidTransform pose;  // fragment frame → template frame
   std::string why;      // when not placed
+  bool ambiguous = false;  // not placed because a rival pose fits about as well (HypothesisSearch::ambiguous)
   double lambda = 0.0;
   int initial_correspondences = 0;    // |L_initial|
   int candidate_correspondences = 0;  // |L_candidate|

@@ -427,8 +427,10 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   // The pieces in place, as solids for the pose validation.
   std::vector<SolidNeighbour> neighbours = {{.points = &p.base.body, .tree = &p.base.body_tree, .pose = base_pose}};
   int rank = 0;
-  for (const int k : result.placement_order) {
-    FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("solve"));
+  // One fragment's search against the template as it is now (occupancy and
+  // neighbours of the pieces placed so far); true when it was refused as
+  // ambiguous, so that it can be tried again once the others are in place.
+  const auto place = [&](const int k, const int attempt) -> Result<bool> {
     const auto tk = Clock::now();
     const FragmentInput& in = input.fragments[static_cast<size_t>(k)];
     const PreparedFragment& f = p.fragments[static_cast<size_t>(k)];
@@ -438,11 +440,11 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
     r.descriptor_points = f.model.descriptor_points.size();
     if (!f.usable) {
       r.why_unplaced = f.why;
-      continue;
+      return false;
     }
     if (options.refuse_on_ambiguous_template && !tr.ambiguity_note.empty() && !in.fix_pose) {
       r.why_unplaced = "template pose ambiguous: " + tr.ambiguity_note;
-      continue;
+      return false;
     }
     const PoseValidationInput validation{.body = &f.body_samples, .fracture = &f.fracture_samples, .neighbours = neighbours};
     if (in.fix_pose) {
@@ -463,7 +465,7 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       std::vector<RigidTransform> given;
       if (in.initial_pose) given.push_back(base_pose * *in.initial_pose);
       const double span = 0.55 / static_cast<double>(std::max<size_t>(1, nf));
-      const Progress sub = progress.Sub(0.4 + span * rank, 0.4 + span * (rank + 1));
+      const Progress sub = attempt == 0 ? progress.Sub(0.4 + span * rank, 0.4 + span * (rank + 1)) : Progress{};
       PlacementOptions pk = po;
       if (options.pose_validation) pk.staged.validation = &validation;
       FRACRECON_ASSIGN_OR_RETURN(const PlacementResult pr, PlaceFragment(tm, active, full_target, &claimed, f.model, given, pk, sub));
@@ -489,9 +491,10 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       }
       if (!pr.placed) {
         r.why_unplaced = pr.why;
-        r.seconds = Since(tk);
-        spdlog::debug("solve: fragment {} unplaced: {}", in.id, pr.why);
-        continue;
+        if (attempt > 0) r.why_unplaced += " (also when tried again after the other fragments)";
+        r.seconds += Since(tk);
+        spdlog::debug("solve: fragment {} unplaced: {}", in.id, r.why_unplaced);
+        return pr.ambiguous;
       }
       r.status = FragmentStatus::kPlaced;
       r.from_initial_pose = pr.winner_was_given_pose;
@@ -500,7 +503,25 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
     r.placement_rank = rank++;
     occupy(TransformPoints(f.model.dense, poses[static_cast<size_t>(k)]).points);
     neighbours.push_back({.points = &f.body, .tree = &f.body_tree, .pose = poses[static_cast<size_t>(k)]});
-    r.seconds = Since(tk);
+    r.seconds += Since(tk);
+    return false;
+  };
+  std::vector<int> deferred;
+  for (const int k : result.placement_order) {
+    FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("solve"));
+    FRACRECON_ASSIGN_OR_RETURN(const bool ambiguous, place(k, 0));
+    if (ambiguous) deferred.push_back(k);
+  }
+  // A fragment refused as ambiguous gets one more search once every other
+  // fragment has had its turn: the pieces placed since then occupy template
+  // surface and are solids to stay out of, which can rule its rival pose out
+  // (the paper's occupied regions, applied in a second pass). Still refused
+  // when the rival survives.
+  if (options.retry_ambiguous && rank > 0) {
+    for (const int k : deferred) {
+      FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("solve"));
+      FRACRECON_RETURN_IF_ERROR(place(k, 1));
+    }
   }
   result.timings.push_back({"placement", Since(t0)});
   FRACRECON_RETURN_IF_ERROR(Finish(p, input, options, base_pose, poses, result, progress.Sub(0.95, 1.0)));

@@ -80,6 +80,9 @@ struct SolveOptions {
   // 0 disables. ratio [1, inf)
   double ambiguity_distance_gamma = 3.0;
   double ambiguity_error_ratio = 1.25;
+  // A fragment refused as ambiguous is searched once more after every other
+  // fragment has had its turn, against the occupancy and solids they add.
+  bool retry_ambiguous = true;
   int ambiguity_extra_batches = 1;
   // Template alignment: a contralateral bone is not the patient's own, so its
   // staged thresholds are looser (see docs/decisions/0010-solve-template.md).
