@@ -198,8 +198,10 @@ struct Frame {
 // that runs past its container: DCMTK stops reading there as well.
 // `strict`: a value that runs past its container or the end is refused too
 // (for inflated data, which DCMTK reads into memory at the declared length).
+// `lazy_pixel_data`: pixel data past the end is left to the slice reader
+// (true for a file on disk, false for inflated data).
 template <typename In>
-StructureCheck Walk(In& in, Encoding encoding, bool strict) {
+StructureCheck Walk(In& in, Encoding encoding, bool strict, bool lazy_pixel_data) {
   std::vector<Frame> frames{{FrameKind::kDataset, in.size(), encoding, false}};
   int depth = 0;
   const auto malformed = [&]() -> bool {
@@ -296,10 +298,13 @@ StructureCheck Walk(In& in, Encoding encoding, bool strict) {
     const uint64_t value_end = length == kUndefined ? kNoEnd : in.pos() + length;
     if (value_end != kNoEnd && (value_end > in.size() || (frame.end != kNoEnd && value_end > frame.end))) {
       if (malformed()) continue;
-      // Pixel data is read only after its length is checked against Rows x
-      // Columns and the file (dicom_slice.cc), which names the file as
-      // truncated; the other long values are what DCMTK loads lazily.
-      if (strict && !pixel_data) {
+      // Pixel data in a file is read only after its length is checked against
+      // Rows x Columns and the file (dicom_slice.cc), which names the file as
+      // truncated; the other long values are what DCMTK loads lazily. In an
+      // inflated data set nothing is lazy: DCMTK allocates every declared
+      // length, pixel data too (a 1.5 KiB file declaring 3.4 GB of it, found
+      // by fuzz_dicom_series).
+      if (strict && (!pixel_data || !lazy_pixel_data)) {
         return {false, "element (" + Hex4(group) + "," + Hex4(element) + ") at byte " + std::to_string(at) +
                            " declares " + std::to_string(length) + " bytes, past the end of its data"};
       }
@@ -339,6 +344,7 @@ StructureCheck CheckDeflated(const fs::path& file, uint64_t offset) {
       z.next_out = output.data();
       z.avail_out = static_cast<uInt>(output.size());
       rc = inflate(&z, Z_NO_FLUSH);
+      if (rc == Z_BUF_ERROR && z.avail_in == 0) rc = Z_OK;  // no progress without more input: read on
       const size_t produced = output.size() - z.avail_out;
       data.insert(data.end(), output.begin(), output.begin() + static_cast<std::ptrdiff_t>(produced));
       inflated += static_cast<int64_t>(produced);
@@ -349,11 +355,20 @@ StructureCheck CheckDeflated(const fs::path& file, uint64_t offset) {
       }
     } while (rc == Z_OK && z.avail_out == 0);
   }
+  const std::string zlib_message = z.msg != nullptr ? z.msg : "";
   inflateEnd(&z);
+  // Corrupt deflate data is refused with zlib's reason rather than walked as
+  // far as it inflated (perhaps nothing): what DCMTK would make of the rest is
+  // not what was checked. A stream that merely stops (a truncated file) is
+  // walked as far as it goes.
+  if (rc != Z_OK && rc != Z_STREAM_END) {
+    return {false, "deflated data set does not inflate (zlib: " + (zlib_message.empty() ? std::to_string(rc) : zlib_message) +
+                       ") after " + std::to_string(inflated) + " bytes"};
+  }
   // DCMTK holds an inflated data set in memory, every value at its declared
   // length: walk it all, refusing lengths past the end.
   MemoryReader reader(data);
-  return Walk(reader, Encoding::kExplicitLittle, true);
+  return Walk(reader, Encoding::kExplicitLittle, true, false);
 }
 
 }  // namespace
@@ -383,7 +398,7 @@ StructureCheck CheckDicomStructure(const fs::path& file) {
   // allocates its declared length when it is read, so one element declaring
   // more bytes than the file holds (a 1 KiB file with a 4 GiB DS value, found
   // by fuzz_dicom_series) would allocate gigabytes before failing.
-  return Walk(in, start.encoding, true);
+  return Walk(in, start.encoding, true, true);
 }
 
 }  // namespace fracrecon::io

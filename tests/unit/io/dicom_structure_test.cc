@@ -130,6 +130,37 @@ TEST(DicomStructure, DeflatedLengthsPastTheEndAreRefused) {
   EXPECT_TRUE(CheckDicomStructure(Write(dir, "good", deflated + RawDeflate(Modality(false)))).ok);
 }
 
+// Deflate data that does not inflate is refused with zlib's reason, not walked
+// as empty. A stream whose inflated size is exactly the reader's 64 KiB chunk
+// still passes.
+TEST(DicomStructure, DeflatedDataThatDoesNotInflateIsRefused) {
+  TempDir dir("deflated");
+  const std::string deflated = Part10("1.2.840.10008.1.2.1.99");
+  // A stored block (first byte 0) whose LEN and NLEN do not complement.
+  const std::string corrupt = std::string("\x00\x00\x02\x00\x01", 5) + "OB junk that is no deflate stream";
+  const StructureCheck bad = CheckDicomStructure(Write(dir, "bad", deflated + corrupt));
+  EXPECT_FALSE(bad.ok);
+  EXPECT_NE(bad.reason.find("does not inflate"), std::string::npos) << bad.reason;
+  const std::string value(65536 - 10 - 12, 'x');  // Modality is 10 bytes, an OB header 12
+  const std::string exact = Modality(false) + Tag(0x0009, 0x1010) + "OB" + Le16(0) + Le32(static_cast<uint32_t>(value.size())) + value;
+  ASSERT_EQ(exact.size(), 65536u);
+  const StructureCheck good = CheckDicomStructure(Write(dir, "exact", deflated + RawDeflate(exact)));
+  EXPECT_TRUE(good.ok) << good.reason;
+}
+
+// In a file on disk, pixel data past the end is the slice reader's to report
+// (a truncated file); inflated, DCMTK allocates it whole: a 1.5 KiB file
+// declaring 3.4 GB of pixel data (found by fuzz_dicom_series) is refused.
+TEST(DicomStructure, DeflatedPixelDataPastTheEndIsRefused) {
+  TempDir dir("deflated");
+  const std::string pixels = Tag(0x7FE0, 0x0010) + "OW" + Le16(0) + Le32(0xD52E0030u) + "abcd";
+  const StructureCheck deflated =
+      CheckDicomStructure(Write(dir, "deflated", Part10("1.2.840.10008.1.2.1.99") + RawDeflate(Modality(false) + pixels)));
+  EXPECT_FALSE(deflated.ok);
+  EXPECT_NE(deflated.reason.find("(7FE0,0010)"), std::string::npos) << deflated.reason;
+  EXPECT_TRUE(CheckDicomStructure(Write(dir, "plain", Part10("1.2.840.10008.1.2.1") + Modality(false) + pixels)).ok);
+}
+
 TEST(DicomStructure, WrittenSeriesPassAndStillLoad) {
   TempDir dir("series");
   ImageGeometry g;
