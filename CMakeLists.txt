@@ -31,9 +31,10 @@ endif()
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 # gold (binutils) links the ~90 executables, each against ITK/VTK/gRPC, in
-# about half the time of the default BFD ld (docs/decisions/0080).
-option(FRACRECON_GOLD "Link with gold when the toolchain has it" ON)
-if(FRACRECON_GOLD)
+# about half the time of the default BFD ld (docs/decisions/0080). GCC only:
+# with clang's ASan runtime gold warns about every instrumentation symbol.
+option(FRACRECON_GOLD "Link with gold when the toolchain has it (GCC)" ON)
+if(FRACRECON_GOLD AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   include(CheckLinkerFlag)
   check_linker_flag(CXX "-fuse-ld=gold" FRACRECON_LINKER_GOLD)
   if(FRACRECON_LINKER_GOLD)
