@@ -1,4 +1,5 @@
 // DCMTK adapter: the header of one DICOM file -> SliceHeader.
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 
@@ -6,6 +7,7 @@
 #include <dcmtk/dcmdata/dcdeftag.h>
 #include <dcmtk/dcmdata/dcfilefo.h>
 #include <dcmtk/dcmdata/dcmetinf.h>
+#include <dcmtk/dcmdata/dcstack.h>
 #include <dcmtk/dcmdata/dcuid.h>
 #include <dcmtk/dcmdata/dcxfer.h>
 
@@ -69,6 +71,26 @@ bool LooksLikeBareDataset(const unsigned char* bytes, std::streamsize n) {
   return plausible(group_le, element_le) || plausible(group_be, element_be);
 }
 
+// The first element of `item` (sequences included, pixel data not) whose
+// declared length exceeds `file_bytes`, as "(gggg,eeee) declares N bytes", or
+// "". DCMTK leaves a long value on disk and allocates its declared length when
+// it is first read; CheckDicomStructure walks what it can parse, but a file
+// whose meta information it cannot follow is left to DCMTK, whose reading may
+// then differ (a 1.3 KiB file had DCMTK read a 4 GiB Rows value; found by
+// fuzz_dicom_series). This checks DCMTK's own parse before any value is read.
+std::string LengthPastTheFile(DcmItem& item, uint64_t file_bytes) {
+  DcmStack stack;
+  while (item.nextObject(stack, OFTrue).good()) {
+    DcmObject* object = stack.top();
+    const Uint32 length = object->getLengthField();
+    if (length == DCM_UndefinedLength || length <= file_bytes || object->getTag() == DCM_PixelData) continue;
+    char text[96];
+    std::snprintf(text, sizeof text, "(%04X,%04X) declares %u bytes", object->getGTag(), object->getETag(), length);
+    return text;
+  }
+  return "";
+}
+
 }  // namespace
 
 ClassifiedFile ReadSliceHeader(const std::filesystem::path& file) {
@@ -101,6 +123,15 @@ ClassifiedFile ReadSliceHeader(const std::filesystem::path& file) {
     out.kind = FileKind::kUnreadable;
     out.reason = status.text();
     return out;
+  }
+  std::error_code size_error;
+  const uint64_t file_bytes = std::filesystem::file_size(file, size_error);
+  for (DcmItem* item : {static_cast<DcmItem*>(&meta), static_cast<DcmItem*>(&data)}) {
+    if (const std::string past = LengthPastTheFile(*item, size_error ? 0 : file_bytes); !past.empty()) {
+      out.kind = FileKind::kUnreadable;
+      out.reason = "element " + past + ", more than the whole file (" + std::to_string(file_bytes) + " bytes)";
+      return out;
+    }
   }
   SliceHeader& h = out.header;
   if (status.bad()) h.read_error = status.text();

@@ -161,6 +161,24 @@ TEST(DicomStructure, DeflatedPixelDataPastTheEndIsRefused) {
   EXPECT_TRUE(CheckDicomStructure(Write(dir, "plain", Part10("1.2.840.10008.1.2.1") + Modality(false) + pixels)).ok);
 }
 
+// Meta information the structure walk cannot follow (an element with no valid
+// VR) leaves the file to DCMTK, which reads on tolerantly; a value there
+// declaring 4 GiB in a 200-byte file is refused from DCMTK's own parse before
+// anything reads it (DCMTK would allocate it; found by fuzz_dicom_series).
+TEST(DicomStructure, ValuesLongerThanTheFileAreRefusedWhereTheWalkCannotFollow) {
+  TempDir dir("meta");
+  std::string meta = Tag(0x0002, 0x0001) + "OB" + Le16(0) + Le32(2) + std::string("\x00\x01", 2) +
+                     Tag(0x0002, 0xFFFF) + "\xFF\xFF" + Le16(4) + "abcd" +
+                     Tag(0x0002, 0x0010) + "UI" + Le16(18) + std::string("1.2.840.10008.1.2\0", 18);
+  meta = Tag(0x0002, 0x0000) + "UL" + Le16(4) + Le32(static_cast<uint32_t>(meta.size())) + meta;
+  const std::string implicit_data = Modality(true) + Tag(0x0028, 0x0010) + Le32(0xFFFFFF02u) + "abcd";
+  const fs::path file = Write(dir, "meta", std::string(128, '\0') + "DICM" + meta + implicit_data);
+  EXPECT_TRUE(CheckDicomStructure(file).ok);  // the walk cannot follow it: DCMTK's to read
+  const ClassifiedFile c = ReadSliceHeader(file);
+  EXPECT_EQ(c.kind, FileKind::kUnreadable);
+  EXPECT_NE(c.reason.find("(0028,0010) declares 4294967042 bytes"), std::string::npos) << c.reason;
+}
+
 TEST(DicomStructure, WrittenSeriesPassAndStillLoad) {
   TempDir dir("series");
   ImageGeometry g;
