@@ -131,6 +131,9 @@ struct Start {
   uint64_t offset = 0;
   Encoding encoding = Encoding::kExplicitLittle;
   bool deflated = false;
+  // A Part-10 file whose group 0002 is not explicit VR little endian as
+  // PS3.10 7.1 requires: why ("" when it parsed, or the file is no Part 10).
+  std::string meta_error;
 };
 
 Start FindStart(Reader& in) {
@@ -142,19 +145,35 @@ Start FindStart(Reader& in) {
     while (true) {
       const uint64_t at = in.pos();
       unsigned char e[8];
-      if (!in.Read(e, 8)) return start;
+      if (!in.Read(e, 8)) {
+        start.meta_error = "file meta information (group 0002) cut short at byte " + std::to_string(at);
+        return start;
+      }
       if (U16(e, false) != 0x0002) {
         in.Seek(at);
         break;
       }
       uint32_t length = U16(e + 6, false);
-      if (!IsVr(e + 4)) return start;
+      if (!IsVr(e + 4)) {
+        start.meta_error = "malformed file meta information: element (0002," + Hex4(U16(e + 2, false)) +
+                           ") at byte " + std::to_string(at) +
+                           " has no valid VR (group 0002 must be explicit VR little endian)";
+        return start;
+      }
       if (HasLongLength(e + 4)) {
         unsigned char l[4];
-        if (!in.Read(l, 4)) return start;
+        if (!in.Read(l, 4)) {
+          start.meta_error = "file meta information (group 0002) cut short at byte " + std::to_string(at);
+          return start;
+        }
         length = U32(l, false);
       }
-      if (length == kUndefined || in.pos() + length > in.size()) return start;
+      if (length == kUndefined || in.pos() + length > in.size()) {
+        start.meta_error = "malformed file meta information: element (0002," + Hex4(U16(e + 2, false)) +
+                           ") at byte " + std::to_string(at) + " declares " + std::to_string(length) +
+                           " bytes, past the end of the file";
+        return start;
+      }
       if (U16(e + 2, false) == 0x0010 && length <= 64) {
         std::string value(length, '\0');
         if (!in.Read(value.data(), length)) return start;
@@ -377,6 +396,10 @@ StructureCheck CheckDicomStructure(const fs::path& file) {
   Reader in(file);
   if (!in.good()) return {};
   const Start start = FindStart(in);
+  // DCMTK reads such meta information on tolerantly and out of step, and then
+  // loads values at whatever lengths it finds there (a 1.2 KiB file had it
+  // allocate 3.7 GB while loading; found by fuzz_dicom_series).
+  if (!start.meta_error.empty()) return {false, start.meta_error};
   if (start.known && start.deflated) return CheckDeflated(file, start.offset);
   // Item tags anywhere: a file without meta information is refused only when
   // it could nest deeply (DCMTK reads the rest itself).

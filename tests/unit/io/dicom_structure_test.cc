@@ -161,11 +161,11 @@ TEST(DicomStructure, DeflatedPixelDataPastTheEndIsRefused) {
   EXPECT_TRUE(CheckDicomStructure(Write(dir, "plain", Part10("1.2.840.10008.1.2.1") + Modality(false) + pixels)).ok);
 }
 
-// Meta information the structure walk cannot follow (an element with no valid
-// VR) leaves the file to DCMTK, which reads on tolerantly; a value there
-// declaring 4 GiB in a 200-byte file is refused from DCMTK's own parse before
-// anything reads it (DCMTK would allocate it; found by fuzz_dicom_series).
-TEST(DicomStructure, ValuesLongerThanTheFileAreRefusedWhereTheWalkCannotFollow) {
+// Meta information that is not explicit VR little endian (an element with no
+// valid VR) is refused: DCMTK reads it on tolerantly and out of step, then
+// loads values at whatever lengths it finds (4 GiB and 3.7 GB in 1.2 KiB
+// files; found by fuzz_dicom_series).
+TEST(DicomStructure, MetaInformationWithoutValidVrsIsRefused) {
   TempDir dir("meta");
   std::string meta = Tag(0x0002, 0x0001) + "OB" + Le16(0) + Le32(2) + std::string("\x00\x01", 2) +
                      Tag(0x0002, 0xFFFF) + "\xFF\xFF" + Le16(4) + "abcd" +
@@ -173,10 +173,13 @@ TEST(DicomStructure, ValuesLongerThanTheFileAreRefusedWhereTheWalkCannotFollow) 
   meta = Tag(0x0002, 0x0000) + "UL" + Le16(4) + Le32(static_cast<uint32_t>(meta.size())) + meta;
   const std::string implicit_data = Modality(true) + Tag(0x0028, 0x0010) + Le32(0xFFFFFF02u) + "abcd";
   const fs::path file = Write(dir, "meta", std::string(128, '\0') + "DICM" + meta + implicit_data);
-  EXPECT_TRUE(CheckDicomStructure(file).ok);  // the walk cannot follow it: DCMTK's to read
+  const StructureCheck check = CheckDicomStructure(file);
+  EXPECT_FALSE(check.ok);
+  EXPECT_NE(check.reason.find("(0002,FFFF) at byte"), std::string::npos) << check.reason;
+  EXPECT_NE(check.reason.find("no valid VR"), std::string::npos) << check.reason;
   const ClassifiedFile c = ReadSliceHeader(file);
   EXPECT_EQ(c.kind, FileKind::kUnreadable);
-  EXPECT_NE(c.reason.find("(0028,0010) declares 4294967042 bytes"), std::string::npos) << c.reason;
+  EXPECT_NE(c.reason.find("no valid VR"), std::string::npos) << c.reason;
 }
 
 TEST(DicomStructure, WrittenSeriesPassAndStillLoad) {
