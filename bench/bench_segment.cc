@@ -112,7 +112,7 @@ class SurfaceDistance {
 // Totals over the phantom seeds (issue 3 targets).
 struct SeedTotals {
   int cases = 0, count_right = 0, bone_merges = 0;
-  int fragments = 0, fragments_dice_ok = 0, fragments_volume_ok = 0, fragments_distance_ok = 0, fragments_found = 0;
+  int fragments = 0, fragments_dice_ok = 0, fragments_volume_ok = 0, fragments_mesh_volume_ok = 0, fragments_distance_ok = 0, fragments_found = 0;
   double dice_sum = 0;
   std::map<std::string, double> step_s;
 };
@@ -186,22 +186,26 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
     const double volume_error =
         p ? (static_cast<double>(counts.PredictedVoxels(p)) / static_cast<double>(counts.TruthVoxels(tf.label)) - 1.0)
           : -1.0;
-    double distance = -1;
+    double distance = -1, mesh_volume_error = -1;
     const pipeline::RegionSurface* region = p ? region_of(p) : nullptr;
     if (region && region->surface.mesh.VertexCount() > 0) {
+      // The surface's enclosed volume against the true surface's: what the
+      // analysis reports (voxel counts above score the labels).
+      mesh_volume_error = region->surface.volume_mm3 / SignedVolume(c->fragments[f].fractured) - 1.0;
       const SurfaceDistance to_truth(c->fragments[f].fractured), to_predicted(region->surface.mesh);
       distance = 0.5 * (to_truth.Mean(region->surface.mesh) + to_predicted.Mean(c->fragments[f].fractured));
     }
     const bool scored = truth_mm3 >= min_mm3;
-    std::printf("  %-3s %8.0f mm3%s -> %-3s Dice %.3f  volume %+6.1f %%  surface %.3f mm%s\n", tf.id.c_str(), truth_mm3,
-                tf.touching ? " touching" : "         ", region ? region->id.c_str() : "-", dice, 100 * volume_error,
-                distance, scored ? "" : "  (below the scored size)");
+    std::printf("  %-3s %8.0f mm3%s -> %-3s Dice %.3f  volume %+6.1f %% (mesh %+6.1f %%)  surface %.3f mm%s\n",
+                tf.id.c_str(), truth_mm3, tf.touching ? " touching" : "         ", region ? region->id.c_str() : "-",
+                dice, 100 * volume_error, 100 * mesh_volume_error, distance, scored ? "" : "  (below the scored size)");
     if (!scored) continue;
     ++totals.fragments;
     totals.dice_sum += dice;
     totals.fragments_found += p != 0 && dice > 0.5;
     totals.fragments_dice_ok += dice >= 0.95;
     totals.fragments_volume_ok += std::abs(volume_error) <= 0.03;
+    totals.fragments_mesh_volume_ok += region != nullptr && std::abs(mesh_volume_error) <= 0.03;
     totals.fragments_distance_ok += distance >= 0 && distance <= half_voxel;
   }
   // Fibula and talus: merged when the predicted region holding most of the
@@ -310,6 +314,8 @@ int main(int argc, char** argv) {
   app.add_option("--fracture-gap", g_fracture_gap_mm, "phantom mode: PhantomOptions::fracture_gap_mm (0 = no line)");
   app.add_option("--phantom-min-mm3", phantom_min_mm3, "phantom mode: score fragments at least this large");
   app.add_option("--boundary-passes", g_options.segment.boundary_passes, "SegmentOptions::boundary_passes");
+  app.add_option("--boundary-reach", g_options.segment.boundary_reach_mm, "SegmentOptions::boundary_reach_mm");
+  app.add_option("--boundary-level", g_options.segment.boundary_level_fraction, "SegmentOptions::boundary_level_fraction");
   app.add_option("--core-depth", g_options.segment.core_depth_mm, "SegmentOptions::core_depth_mm (0 = off)");
   app.add_option("--merge-gap-share", g_options.segment.merge_max_gap_share, "SegmentOptions::merge_max_gap_share");
   app.add_option("--gap-fraction", g_options.segment.gaps.contrast_fraction, "GapOptions::contrast_fraction");
@@ -318,6 +324,7 @@ int main(int argc, char** argv) {
   app.add_option("--gap-step-mm", g_options.segment.gaps.min_step_mm, "GapOptions::min_step_mm (0 = one voxel)");
   app.add_flag("--verbose", g_verbose, "phantom mode: print levels and what each region holds");
   app.add_flag("!--no-gaps", g_options.segment.split_at_gaps, "SegmentOptions::split_at_gaps off");
+  app.add_flag("!--no-snap", g_options.snap_to_edges, "SegmentStageOptions::snap_to_edges off");
   std::vector<std::string> only;
   app.add_option("--only", only, "with --fracsegnet: only these crops, e.g. 002_LI");
   CLI11_PARSE(app, argc, argv);
@@ -346,9 +353,10 @@ int main(int argc, char** argv) {
     std::printf("\nphantom %s, seeds %llu..%llu: count right %d / %d; fibula/talus merges %d\n", size.c_str(),
                 static_cast<unsigned long long>(first_seed), static_cast<unsigned long long>(first_seed + seeds - 1),
                 totals.count_right, totals.cases, totals.bone_merges);
-    std::printf("fragments >= %.0f mm3: %d; found %d; Dice >= 0.95: %d; volume error <= 3 %%: %d; surface <= half voxel: %d; mean Dice %.3f\n",
+    std::printf("fragments >= %.0f mm3: %d; found %d; Dice >= 0.95: %d; volume error <= 3 %%: %d (labels), %d (surfaces); "
+                "surface <= half voxel: %d; mean Dice %.3f\n",
                 phantom_min_mm3, totals.fragments, totals.fragments_found, totals.fragments_dice_ok,
-                totals.fragments_volume_ok, totals.fragments_distance_ok,
+                totals.fragments_volume_ok, totals.fragments_mesh_volume_ok, totals.fragments_distance_ok,
                 totals.fragments > 0 ? totals.dice_sum / totals.fragments : 0.0);
     std::printf("mean step times:");
     for (const auto& [name, s] : totals.step_s) std::printf(" %s %.2f s", name.c_str(), s / std::max(totals.cases, 1));

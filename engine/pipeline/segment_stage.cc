@@ -31,8 +31,14 @@ Result<SegmentStageResult> RunSegmentStage(const Volume& ct, const SegmentStageO
   std::vector<Result<surface::LabelSurface>> surfaces(regions.size(), MakeError(ErrorCode::kInternal, "not run"));
   const Progress surface_progress = progress.Sub(0.6, 1.0);
   tbb::parallel_for(size_t{0}, regions.size(), [&](size_t r) {
-    surfaces[r] = surface::ExtractLabelSurface(out.segmentation.labels, static_cast<uint16_t>(regions[r].label),
-                                               options.surface);
+    const auto label = static_cast<uint16_t>(regions[r].label);
+    surfaces[r] = surface::ExtractLabelSurface(out.segmentation.labels, label, options.surface);
+    if (!surfaces[r].ok() || !options.snap_to_edges) return;
+    surface::LabelSurface& s = *surfaces[r];
+    surface::SnapToEdges(s.mesh, ct, out.segmentation.labels, label, out.segmentation.levels.soft_tissue_hu,
+                         options.snap);
+    s.volume_mm3 = SignedVolume(s.mesh);
+    s.area_mm2 = SurfaceArea(s.mesh);
   });
   for (size_t r = 0; r < regions.size(); ++r) {
     if (!surfaces[r].ok()) {

@@ -12,6 +12,7 @@
 #include "engine/core/progress.h"
 #include "engine/core/result.h"
 #include "engine/segment/segment.h"
+#include "engine/surface/edge_snap.h"
 #include "engine/surface/label_surface.h"
 
 namespace fracrecon::pipeline {
@@ -19,6 +20,9 @@ namespace fracrecon::pipeline {
 struct SegmentStageOptions {
   segment::SegmentOptions segment;
   surface::LabelSurfaceOptions surface;
+  // Move each surface onto the CT's half-level edge (sub-voxel; surface/edge_snap.h).
+  bool snap_to_edges = true;
+  surface::EdgeSnapOptions snap;
 };
 
 struct RegionSurface {

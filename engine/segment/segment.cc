@@ -363,57 +363,93 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
   return merges;
 }
 
+// Trilinear value of `grid` at a continuous index; indices clamped to the grid.
+float SampleIndex(const FloatVolume& grid, const Eigen::Vector3d& index) {
+  const Eigen::Vector3i n = grid.geometry.size;
+  const Eigen::Vector3d c = index.cwiseMax(Eigen::Vector3d::Zero()).cwiseMin((n.array() - 1).cast<double>().matrix());
+  const Eigen::Vector3i lo = c.cast<int>();
+  const Eigen::Vector3i hi = (lo.array() + 1).min(n.array() - 1).matrix();
+  const Eigen::Vector3d f = c - lo.cast<double>();
+  auto v = [&](int i, int j, int k) { return static_cast<double>(grid.at(i, j, k)); };
+  const double x00 = v(lo.x(), lo.y(), lo.z()) * (1 - f.x()) + v(hi.x(), lo.y(), lo.z()) * f.x();
+  const double x10 = v(lo.x(), hi.y(), lo.z()) * (1 - f.x()) + v(hi.x(), hi.y(), lo.z()) * f.x();
+  const double x01 = v(lo.x(), lo.y(), hi.z()) * (1 - f.x()) + v(hi.x(), lo.y(), hi.z()) * f.x();
+  const double x11 = v(lo.x(), hi.y(), hi.z()) * (1 - f.x()) + v(hi.x(), hi.y(), hi.z()) * f.x();
+  const double y0 = x00 * (1 - f.y()) + x10 * f.y(), y1 = x01 * (1 - f.y()) + x11 * f.y();
+  return static_cast<float>(y0 * (1 - f.z()) + y1 * f.z());
+}
+
 // The bone threshold sits low (just above soft tissue) so that cancellous
 // bone is found; around dense cortex the blurred edge then crosses it well
-// outside the true surface. Peels boundary voxels that lie below the local
-// half-maximum between soft tissue and the densest bone of their own label
-// nearby, which puts the surface at the partial-volume midpoint whatever the
-// contrast. Returns the number of voxels removed.
-int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const ScanLevels& levels, int passes) {
+// outside the true surface. Peels boundary voxels (those with a background
+// face neighbour) that lie below the half-maximum between soft tissue and
+// their own bone's level, which puts the surface at the partial-volume
+// midpoint whatever the contrast. The bone's level is the highest smoothed
+// HU on the voxel's inward profile within reach_mm: a
+// blurred step reaches its plateau within about two blur sigmas, and looking
+// no further, and only along the label surface's inward normal, keeps a
+// cancellous fracture face from being judged against the cortex beside or
+// behind it (the earlier 5-voxel cube did exactly that and peeled up to
+// three layers of exposed cancellous bone). Dense
+// voxels are peeled too: outside a 1500 HU cortex the blur stays above the
+// cortical threshold for a voxel or more. Returns the voxels removed.
+// Each pass judges every boundary voxel on the labels as they were at the
+// pass's start: parallel (TBB) over slices, then applied.
+int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const ScanLevels& levels, int passes,
+                       double reach_mm, double level_fraction) {
   const Eigen::Vector3i n = labels.geometry.size;
-  constexpr int kRadius = 2;
+  const Eigen::Vector3d spacing = labels.geometry.spacing_mm;
+  const double step_mm = 0.25 * spacing.minCoeff();
+  const int steps = std::max(1, static_cast<int>(std::ceil(reach_mm / step_mm)));
   int64_t removed_total = 0;
-  std::vector<int64_t> peel;
   for (int pass = 0; pass < passes; ++pass) {
-    peel.clear();
-    for (int k = 0; k < n.z(); ++k)
-      for (int j = 0; j < n.y(); ++j)
-        for (int i = 0; i < n.x(); ++i) {
-          const int64_t p = labels.LinearIndex(i, j, k);
-          const uint16_t l = labels.voxels[static_cast<size_t>(p)];
-          if (!l) continue;
-          const bool boundary = (i > 0 && !labels.at(i - 1, j, k)) || (i + 1 < n.x() && !labels.at(i + 1, j, k)) ||
-                                (j > 0 && !labels.at(i, j - 1, k)) || (j + 1 < n.y() && !labels.at(i, j + 1, k)) ||
-                                (k > 0 && !labels.at(i, j, k - 1)) || (k + 1 < n.z() && !labels.at(i, j, k + 1));
-          if (!boundary) continue;
-          const float hu = smoothed.voxels[static_cast<size_t>(p)];
-          // Inward: up the smoothed HU gradient (central differences, per voxel).
-          auto value = [&](int a, int b, int c) {
-            return smoothed.at(std::clamp(a, 0, n.x() - 1), std::clamp(b, 0, n.y() - 1), std::clamp(c, 0, n.z() - 1));
-          };
-          const Eigen::Vector3f grad(value(i + 1, j, k) - value(i - 1, j, k), value(i, j + 1, k) - value(i, j - 1, k),
-                                     value(i, j, k + 1) - value(i, j, k - 1));
-          const float grad_norm = grad.norm();
-          float peak = hu;
-          for (int dk = -kRadius; dk <= kRadius; ++dk)
-            for (int dj = -kRadius; dj <= kRadius; ++dj)
-              for (int di = -kRadius; di <= kRadius; ++di) {
-                const int a = i + di, b = j + dj, c = k + dk;
-                if (a < 0 || b < 0 || c < 0 || a >= n.x() || b >= n.y() || c >= n.z()) continue;
-                if (labels.at(a, b, c) != l) continue;
-                // Only the voxel's own inward profile (a cone of 60 degrees
-                // around the gradient): at a cancellous fracture face the
-                // cortex of the rim beside it is not this voxel's material.
-                const Eigen::Vector3f d(static_cast<float>(di), static_cast<float>(dj), static_cast<float>(dk));
-                if (grad_norm > 0 && d.dot(grad) < 0.5f * d.norm() * grad_norm) continue;
-                peak = std::max(peak, smoothed.at(a, b, c));
-              }
-          const double half = levels.soft_tissue_hu + 0.5 * (peak - levels.soft_tissue_hu);
-          if (hu < half && hu < levels.cortical_threshold_hu) peel.push_back(p);
-        }
-    for (int64_t p : peel) labels.voxels[static_cast<size_t>(p)] = 0;
-    removed_total += static_cast<int64_t>(peel.size());
-    if (peel.empty()) break;
+    std::vector<std::vector<int64_t>> peel_by_slice(static_cast<size_t>(n.z()));
+    tbb::parallel_for(tbb::blocked_range<int>(0, n.z()), [&](const tbb::blocked_range<int>& range) {
+      for (int k = range.begin(); k < range.end(); ++k) {
+        std::vector<int64_t>& peel = peel_by_slice[static_cast<size_t>(k)];
+        for (int j = 0; j < n.y(); ++j)
+          for (int i = 0; i < n.x(); ++i) {
+            const int64_t p = labels.LinearIndex(i, j, k);
+            if (!labels.voxels[static_cast<size_t>(p)]) continue;
+            const bool boundary = (i > 0 && !labels.at(i - 1, j, k)) || (i + 1 < n.x() && !labels.at(i + 1, j, k)) ||
+                                  (j > 0 && !labels.at(i, j - 1, k)) || (j + 1 < n.y() && !labels.at(i, j + 1, k)) ||
+                                  (k > 0 && !labels.at(i, j, k - 1)) || (k + 1 < n.z() && !labels.at(i, j, k + 1));
+            if (!boundary) continue;
+            // Inward: toward the label's own voxels around (the mean offset
+            // of same-label voxels in the 5³ neighbourhood), the label
+            // surface's normal. Not the HU gradient: at the rim of a
+            // cancellous fracture face that points at the cortex beside it.
+            const uint16_t l = labels.voxels[static_cast<size_t>(p)];
+            Eigen::Vector3d inward = Eigen::Vector3d::Zero();
+            for (int dk = -2; dk <= 2; ++dk)
+              for (int dj = -2; dj <= 2; ++dj)
+                for (int di = -2; di <= 2; ++di) {
+                  const int a = i + di, b = j + dj, c = k + dk;
+                  if (a < 0 || b < 0 || c < 0 || a >= n.x() || b >= n.y() || c >= n.z()) continue;
+                  if (labels.at(a, b, c) == l) inward += Eigen::Vector3d(di, dj, dk).cwiseProduct(spacing);
+                }
+            const double inward_norm = inward.norm();
+            if (!(inward_norm > 0)) continue;
+            const Eigen::Vector3d step_index = (inward / inward_norm * step_mm).cwiseQuotient(spacing);
+            const float hu = smoothed.voxels[static_cast<size_t>(p)];
+            float peak = hu;
+            Eigen::Vector3d at(i, j, k);
+            for (int s = 0; s < steps; ++s) {
+              at += step_index;
+              peak = std::max(peak, SampleIndex(smoothed, at));
+            }
+            const double half = levels.soft_tissue_hu + level_fraction * (peak - levels.soft_tissue_hu);
+            if (hu < half) peel.push_back(p);
+          }
+      }
+    });
+    int64_t removed = 0;
+    for (const auto& peel : peel_by_slice) {
+      for (int64_t p : peel) labels.voxels[static_cast<size_t>(p)] = 0;
+      removed += static_cast<int64_t>(peel.size());
+    }
+    removed_total += removed;
+    if (removed == 0) break;
   }
   return removed_total;
 }
@@ -614,7 +650,8 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
 
   result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options, label_count);
   finish_step("merge");
-  RefineBoundary(labels, smoothed, levels, options.boundary_passes);
+  RefineBoundary(labels, smoothed, levels, options.boundary_passes, options.boundary_reach_mm,
+                 options.boundary_level_fraction);
   finish_step("refine");
   progress.Report(0.8, "labelling bones");
 

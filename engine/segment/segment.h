@@ -63,8 +63,17 @@ struct SegmentOptions {
   // intensity watershed; 1 = probability x neighbour agreement.
   double neighbour_weight = 1.0;
   // Passes of half-maximum boundary refinement (each peels at most one voxel
-  // layer); 0 keeps the grown boundary.
+  // layer, judged on the voxel's inward profile; decision 0053); 0 keeps the
+  // grown boundary.
   int boundary_passes = 3;
+  // How far inward (mm) a boundary voxel's profile is searched for its bone's
+  // level: about two blur sigmas (scanner PSF ~0.6 mm and smoothing_sigma_mm
+  // combine to ~0.8 mm), where a blurred step reaches its plateau.
+  double boundary_reach_mm = 1.6;
+  // Where between soft tissue and that level the boundary lies, in (0, 1):
+  // 0.5, the partial-volume midpoint of an edge thick against the blur (a
+  // thinner cortex comes out thick at 0.5; decision 0053).
+  double boundary_level_fraction = 0.5;
   // Bone labelling: a region touching the proximal end of the field of view
   // is a shaft (tibia, or fibula for the thinner one).
   bool label_bones = true;

@@ -129,6 +129,84 @@ TEST(Segment, ScanLevelsFollowTheScan) {
   EXPECT_LT(la->cortical_threshold_hu, 1300);
 }
 
+// A block of bone, 1.5 mm cortex on five faces and cancellous bone exposed
+// on the sixth (a fracture face, x = +8 mm), rendered with partial volume
+// (4³ samples per voxel), a 0.6 mm Gaussian point spread and 25 HU noise on
+// 0.8 mm voxels, like a clinical scan of a displaced fragment. Truth: voxel
+// centres inside the block.
+Scene MakeBlockWithFractureFace(uint64_t seed) {
+  ImageGeometry g;
+  g.size = {48, 44, 40};
+  g.spacing_mm = {0.8, 0.8, 0.8};
+  g.origin_mm = {-19, -17.5, -15.8};
+  Volume sharp(g, 0);
+  Scene s{Volume(g, 0), LabelVolume(g, 0)};
+  const Eigen::Vector3d half_extent(8, 7, 6);
+  auto material_hu = [&](const Eigen::Vector3d& p) {
+    const Eigen::Vector3d d = half_extent - p.cwiseAbs();  // depth below each face pair
+    if ((d.array() < 0).any()) return 40.0;                // soft tissue
+    const double cortex_depth = std::min({p.x() < 0 ? d.x() : 1e9, d.y(), d.z()});  // +x face bare
+    return cortex_depth < 1.5 ? 1600.0 : 260.0;
+  };
+  for (int k = 0; k < g.size.z(); ++k)
+    for (int j = 0; j < g.size.y(); ++j)
+      for (int i = 0; i < g.size.x(); ++i) {
+        const Eigen::Vector3d c = g.IndexToWorld(Eigen::Vector3d(i, j, k));
+        double sum = 0;
+        for (int a = 0; a < 4; ++a)
+          for (int b = 0; b < 4; ++b)
+            for (int e = 0; e < 4; ++e)
+              sum += material_hu(c + 0.8 * (Eigen::Vector3d(a, b, e) - Eigen::Vector3d::Constant(1.5)) / 4.0);
+        sharp.at(i, j, k) = static_cast<int16_t>(std::lround(sum / 64.0));
+        s.truth.at(i, j, k) = (half_extent - c.cwiseAbs()).minCoeff() >= 0 ? 1 : 0;
+      }
+  const auto blurred = SmoothGaussian(sharp, 0.6);
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, 25.0);
+  for (size_t v = 0; v < s.ct.voxels.size(); ++v) {
+    s.ct.voxels[v] = static_cast<int16_t>(std::lround((blurred.ok() ? blurred->voxels[v] : 0.0f) + noise(rng)));
+  }
+  return s;
+}
+
+// The half-maximum boundary: the exposed cancellous face keeps its outer
+// layers (it is judged against its own cancellous level, not the cortex
+// beside it) and the blur outside the dense cortex is peeled. Before the
+// inward profile (a 5-voxel cube with a cone around the HU gradient) two
+// thirds of the face's two outer layers were peeled and Dice was 0.934.
+TEST(Segment, BoundaryFollowsBothCortexAndExposedCancellousBone) {
+  const Scene scene = MakeBlockWithFractureFace(7);
+  SegmentOptions options;
+  options.label_bones = false;
+  const auto r = Segment(scene.ct, options);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  ASSERT_EQ(r->regions.size(), 1u);
+  const int label = r->regions[0].label;
+  EXPECT_GT(Dice(r->labels, label, scene.truth, 1), 0.94);
+  int64_t truth_voxels = 0, labelled = 0, face = 0, face_kept = 0;
+  const ImageGeometry& g = scene.ct.geometry;
+  for (int k = 0; k < g.size.z(); ++k)
+    for (int j = 0; j < g.size.y(); ++j)
+      for (int i = 0; i < g.size.x(); ++i) {
+        truth_voxels += scene.truth.at(i, j, k) == 1;
+        labelled += r->labels.at(i, j, k) == label;
+        const Eigen::Vector3d p = g.IndexToWorld(Eigen::Vector3d(i, j, k));
+        // The two voxel layers under the fracture face, away from its rim.
+        if (scene.truth.at(i, j, k) == 1 && p.x() > 6.4 && std::abs(p.y()) < 4.5 && std::abs(p.z()) < 3.5) {
+          ++face;
+          face_kept += r->labels.at(i, j, k) == label;
+        }
+      }
+  ASSERT_GT(face, 0);
+  EXPECT_GT(static_cast<double>(face_kept) / face, 0.9) << face_kept << " of " << face;
+  // The half-maximum puts the boundary of a cortex thinner than a few blur
+  // sigmas (here 1.5 mm under ~0.8 mm of blur) about 0.35 mm outside its true
+  // face, so the label comes out a few per cent large, never small.
+  const double volume_ratio = static_cast<double>(labelled) / static_cast<double>(truth_voxels);
+  EXPECT_GT(volume_ratio, 0.99) << labelled << " of " << truth_voxels;
+  EXPECT_LT(volume_ratio, 1.13) << labelled << " of " << truth_voxels;
+}
+
 TEST(Segment, RejectsScanWithoutBone) {
   ImageGeometry g;
   g.size = {20, 20, 20};
