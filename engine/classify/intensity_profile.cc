@@ -15,30 +15,6 @@ int ProfileOptions::SampleCount() const {
 
 int ProfileOptions::ZeroIndex() const { return static_cast<int>(std::lround(-begin_mm / step_mm)); }
 
-double SampleTrilinear(const Volume& ct, const Eigen::Vector3d& world_mm) {
-  const ImageGeometry& g = ct.geometry;
-  const Eigen::Vector3d idx = g.WorldToIndex(world_mm);
-  int i0[3];
-  double w[3];
-  for (int a = 0; a < 3; ++a) {
-    const double x = std::clamp(idx(a), 0.0, static_cast<double>(g.size(a) - 1));
-    i0[a] = std::min(static_cast<int>(std::floor(x)), std::max(g.size(a) - 2, 0));
-    w[a] = std::clamp(x - i0[a], 0.0, 1.0);
-  }
-  auto at = [&](int di, int dj, int dk) {
-    const int i = std::min(i0[0] + di, g.size(0) - 1), j = std::min(i0[1] + dj, g.size(1) - 1),
-              k = std::min(i0[2] + dk, g.size(2) - 1);
-    return static_cast<double>(ct.at(i, j, k));
-  };
-  const double c00 = at(0, 0, 0) * (1 - w[0]) + at(1, 0, 0) * w[0];
-  const double c10 = at(0, 1, 0) * (1 - w[0]) + at(1, 1, 0) * w[0];
-  const double c01 = at(0, 0, 1) * (1 - w[0]) + at(1, 0, 1) * w[0];
-  const double c11 = at(0, 1, 1) * (1 - w[0]) + at(1, 1, 1) * w[0];
-  const double c0 = c00 * (1 - w[1]) + c10 * w[1];
-  const double c1 = c01 * (1 - w[1]) + c11 * w[1];
-  return c0 * (1 - w[2]) + c1 * w[2];
-}
-
 double LocateEdge(const Volume& ct, const Eigen::Vector3d& origin, const Eigen::Vector3d& inward, double search_mm) {
   if (!(search_mm > 0.0)) return 0.0;
   search_mm = std::min(search_mm, 3.0);

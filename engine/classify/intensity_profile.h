@@ -8,6 +8,7 @@
 
 #include "engine/core/mesh.h"
 #include "engine/core/volume.h"
+#include "engine/core/voxel_sampling.h"  // SampleTrilinear, used with the profiles
 
 namespace fracrecon::classify {
 
@@ -36,10 +37,6 @@ struct ProfileOptions {
   int ZeroIndex() const;  // index of t = 0 (the surface)
   double DepthAt(int i) const { return begin_mm + step_mm * i; }
 };
-
-// Trilinear HU at a world point (LPS mm); indices are clamped to the grid,
-// so points beyond the volume read its border.
-double SampleTrilinear(const Volume& ct, const Eigen::Vector3d& world_mm);
 
 struct FaceProfiles {
   Eigen::MatrixXf hu;  // #F by options.SampleCount(): HU at each depth

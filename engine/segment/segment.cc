@@ -12,6 +12,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "engine/core/voxel_sampling.h"
 #include "engine/segment/image_filters.h"
 
 namespace fracrecon::segment {
@@ -363,38 +364,21 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
   return merges;
 }
 
-// Trilinear value of `grid` at a continuous index; indices clamped to the grid.
-float SampleIndex(const FloatVolume& grid, const Eigen::Vector3d& index) {
-  const Eigen::Vector3i n = grid.geometry.size;
-  const Eigen::Vector3d c = index.cwiseMax(Eigen::Vector3d::Zero()).cwiseMin((n.array() - 1).cast<double>().matrix());
-  const Eigen::Vector3i lo = c.cast<int>();
-  const Eigen::Vector3i hi = (lo.array() + 1).min(n.array() - 1).matrix();
-  const Eigen::Vector3d f = c - lo.cast<double>();
-  auto v = [&](int i, int j, int k) { return static_cast<double>(grid.at(i, j, k)); };
-  const double x00 = v(lo.x(), lo.y(), lo.z()) * (1 - f.x()) + v(hi.x(), lo.y(), lo.z()) * f.x();
-  const double x10 = v(lo.x(), hi.y(), lo.z()) * (1 - f.x()) + v(hi.x(), hi.y(), lo.z()) * f.x();
-  const double x01 = v(lo.x(), lo.y(), hi.z()) * (1 - f.x()) + v(hi.x(), lo.y(), hi.z()) * f.x();
-  const double x11 = v(lo.x(), hi.y(), hi.z()) * (1 - f.x()) + v(hi.x(), hi.y(), hi.z()) * f.x();
-  const double y0 = x00 * (1 - f.y()) + x10 * f.y(), y1 = x01 * (1 - f.y()) + x11 * f.y();
-  return static_cast<float>(y0 * (1 - f.z()) + y1 * f.z());
-}
-
 // The bone threshold sits low (just above soft tissue) so that cancellous
 // bone is found; around dense cortex the blurred edge then crosses it well
 // outside the true surface. Peels boundary voxels (those with a background
 // face neighbour) that lie below the half-maximum between soft tissue and
 // their own bone's level, which puts the surface at the partial-volume
 // midpoint whatever the contrast. The bone's level is the highest smoothed
-// HU on the voxel's inward profile within reach_mm: a
-// blurred step reaches its plateau within about two blur sigmas, and looking
-// no further, and only along the label surface's inward normal, keeps a
-// cancellous fracture face from being judged against the cortex beside or
-// behind it (the earlier 5-voxel cube did exactly that and peeled up to
-// three layers of exposed cancellous bone). Dense
-// voxels are peeled too: outside a 1500 HU cortex the blur stays above the
-// cortical threshold for a voxel or more. Returns the voxels removed.
-// Each pass judges every boundary voxel on the labels as they were at the
-// pass's start: parallel (TBB) over slices, then applied.
+// HU on the voxel's inward profile within reach_mm: a blurred step reaches
+// its plateau within about two blur sigmas, and looking no further, and only
+// along the label surface's inward normal, keeps a cancellous fracture face
+// from being judged against the cortex beside or behind it (the earlier
+// 5-voxel cube did exactly that and peeled up to three layers of exposed
+// cancellous bone). Dense voxels are peeled too: outside a 1500 HU cortex
+// the blur stays above the cortical threshold for a voxel or more. Returns
+// the voxels removed. Each pass judges every boundary voxel on the labels as
+// they were at the pass's start: parallel (TBB) over slices, then applied.
 int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const ScanLevels& levels, int passes,
                        double reach_mm, double level_fraction) {
   const Eigen::Vector3i n = labels.geometry.size;
@@ -436,7 +420,7 @@ int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const S
             Eigen::Vector3d at(i, j, k);
             for (int s = 0; s < steps; ++s) {
               at += step_index;
-              peak = std::max(peak, SampleIndex(smoothed, at));
+              peak = std::max(peak, static_cast<float>(SampleTrilinearAtIndex(smoothed, at)));
             }
             const double half = levels.soft_tissue_hu + level_fraction * (peak - levels.soft_tissue_hu);
             if (hu < half) peel.push_back(p);

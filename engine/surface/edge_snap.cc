@@ -7,26 +7,10 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "engine/core/voxel_sampling.h"
+
 namespace fracrecon::surface {
 namespace {
-
-// Trilinear HU at a world point; indices clamped to the grid.
-double SampleHu(const Volume& ct, const Eigen::Vector3d& world_mm) {
-  const Eigen::Vector3i n = ct.geometry.size;
-  const Eigen::Vector3d c = ct.geometry.WorldToIndex(world_mm)
-                                .cwiseMax(Eigen::Vector3d::Zero())
-                                .cwiseMin((n.array() - 1).cast<double>().matrix());
-  const Eigen::Vector3i lo = c.cast<int>();
-  const Eigen::Vector3i hi = (lo.array() + 1).min(n.array() - 1).matrix();
-  const Eigen::Vector3d f = c - lo.cast<double>();
-  auto v = [&](int i, int j, int k) { return static_cast<double>(ct.at(i, j, k)); };
-  const double x00 = v(lo.x(), lo.y(), lo.z()) * (1 - f.x()) + v(hi.x(), lo.y(), lo.z()) * f.x();
-  const double x10 = v(lo.x(), hi.y(), lo.z()) * (1 - f.x()) + v(hi.x(), hi.y(), lo.z()) * f.x();
-  const double x01 = v(lo.x(), lo.y(), hi.z()) * (1 - f.x()) + v(hi.x(), lo.y(), hi.z()) * f.x();
-  const double x11 = v(lo.x(), hi.y(), hi.z()) * (1 - f.x()) + v(hi.x(), hi.y(), hi.z()) * f.x();
-  const double y0 = x00 * (1 - f.y()) + x10 * f.y(), y1 = x01 * (1 - f.y()) + x11 * f.y();
-  return y0 * (1 - f.z()) + y1 * f.z();
-}
 
 // The label of the voxel nearest a world point, or 0 outside the grid.
 uint16_t LabelAt(const LabelVolume& labels, const Eigen::Vector3d& world_mm) {
@@ -53,16 +37,15 @@ Outcome FindCrossing(const Eigen::Vector3d& p, const Eigen::Vector3d& normal, co
   const int inner = static_cast<int>(std::ceil((options.max_shift_mm + options.reach_mm) / step_mm));
   const int outer = static_cast<int>(std::ceil(options.max_shift_mm / step_mm));
   std::vector<double> profile(static_cast<size_t>(inner + outer + 1));
-  for (int s = -inner; s <= outer; ++s) profile[static_cast<size_t>(s + inner)] = SampleHu(ct, p + s * step_mm * normal);
+  for (int s = -inner; s <= outer; ++s) profile[static_cast<size_t>(s + inner)] = SampleTrilinear(ct, p + s * step_mm * normal);
   double peak = soft_hu;
   for (int s = -inner; s <= 0; ++s) peak = std::max(peak, profile[static_cast<size_t>(s + inner)]);
   const double level = soft_hu + options.level_fraction * (peak - soft_hu);
   // Outward crossings (inside >= level, next sample outward < level) within
   // max_shift_mm; the nearest to the vertex wins.
-  const int first = -outer;
   bool found = false;
   double best = 0;
-  for (int s = first; s < outer; ++s) {
+  for (int s = -outer; s < outer; ++s) {
     const double a = profile[static_cast<size_t>(s + inner)], b = profile[static_cast<size_t>(s + 1 + inner)];
     if (!(a >= level && b < level)) continue;
     const double at = (s + (a - level) / (a - b)) * step_mm;
