@@ -10,6 +10,7 @@
 //   bench_solve --resolve CASE_DIR RESULT_DIR OUT_DIR [--no-validation] [--whole-base] [--fixed-thresholds]
 //               [--distal MM] [--threshold-scale K] [--refuse-ambiguous-template]
 //               [--template-ambiguity-ratio R] [--template-max-rotation DEG] [--fragment-ambiguity-ratio R]
+//               [--no-fibula] [--no-assembly-check]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
@@ -21,7 +22,7 @@
 //   bench_solve --truth CASE_DIR INTACT_STL [--oracle] [--no-validation] [--whole-base]
 //               [--fixed-thresholds] [--keep-bias] [--distal MM] [--threshold-scale K]
 //               [--refuse-ambiguous-template] [--template-ambiguity-ratio R] [--template-max-rotation DEG]
-//               [--fragment-ambiguity-ratio R]
+//               [--fragment-ambiguity-ratio R] [--no-fibula] [--no-assembly-check]
 // INTACT_STL is the intact tibia in the intact scan frame (a reconstruct's
 // intact/tibia.stl). --oracle gives every fragment its true pose as the
 // initial pose (the oracle floor: what the staged test and the refinement
@@ -30,7 +31,8 @@
 // The intact surface's segmentation bias against the truth surfaces is taken
 // off it first (--keep-bias: not). Prints one line per fragment, the
 // template's residuals and its distance from the phantom's own distal mirror
-// fit, and a "summary" line.
+// fit, and a "summary" line. The fibulae join the template fit when
+// INTACT_STL has a fibula.stl beside it (--no-fibula: not).
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -64,6 +66,8 @@ struct ModeFlags {
   double ambiguity_ratio = -1.0;  // --template-ambiguity-ratio R
   double template_max_rotation = -1.0;  // --template-max-rotation DEG (0 = no patient-frame prior)
   double fragment_ambiguity_ratio = -1.0;  // --fragment-ambiguity-ratio R (0 = no ambiguity refusal)
+  bool fibula = true;                      // --no-fibula: the template fitted on the base alone (decision 0054)
+  bool assembly_check = true;              // --no-assembly-check: floating fragments stay placed (decision 0054)
 };
 
 void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
@@ -80,6 +84,8 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   if (flags.template_max_rotation >= 0) options.template_max_rotation_deg = flags.template_max_rotation;
   if (flags.fragment_ambiguity_ratio == 0) options.ambiguity_distance_gamma = 0.0;
   if (flags.fragment_ambiguity_ratio >= 1.0) options.ambiguity_error_ratio = flags.fragment_ambiguity_ratio;
+  options.template_fibula = flags.fibula;
+  options.require_connected = flags.assembly_check;
 }
 
 int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& source,
@@ -151,10 +157,13 @@ int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& 
   }
   std::printf(
       "summary %s le1 %d le2 %d mid %d wrong %d unplaced %d notfound %d residual %.3f distal %.3f "
-      "thresholds %.2f/%.2f/%.2f solve_s %.2f template_rot_err_deg %.1f truth_from_mirror_deg %.1f\n",
+      "thresholds %.2f/%.2f/%.2f solve_s %.2f template_rot_err_deg %.1f truth_from_mirror_deg %.1f "
+      "fibula_fit %d fibula_points %d fibula_residual %.3f fibula_shift %.1f\n",
       case_dir.filename().c_str(), le1, le1 + le2, mid, wrong, unplaced, notfound, tr.residual_mean_mm,
       tr.distal_residual_mean_mm, tr.stage_thresholds_mm[0], tr.stage_thresholds_mm[1],
-      tr.stage_thresholds_mm[2], state.solution->total_seconds, template_rotation_error_deg, truth_from_mirror_deg);
+      tr.stage_thresholds_mm[2], state.solution->total_seconds, template_rotation_error_deg, truth_from_mirror_deg,
+      tr.fibula_fit ? 1 : 0, tr.fibula_points, tr.fibula_residual_mm, tr.fibula_shift_mm);
+  if (!tr.fibula_note.empty()) std::printf("  template: %s\n", tr.fibula_note.c_str());
   return 0;
 }
 
@@ -257,6 +266,23 @@ int SolveTruth(const std::filesystem::path& case_dir, const std::filesystem::pat
   }
   std::printf("intact surface bias against the truth surfaces %+.3f mm (%s)\n", bias_mm,
               flags.keep_bias ? "kept" : "taken off");
+  // The fibulae (decision 0054): the segmented intact one beside INTACT_STL
+  // (fibula.stl) and the phantom's true fractured one.
+  if (flags.fibula) {
+    const auto intact_fibula = io::ReadStl(intact_stl.parent_path() / "fibula.stl");
+    const auto fibula = io::ReadStl(case_dir / "truth" / "bones" / "fibula.stl");
+    if (intact_fibula.ok() && fibula.ok()) {
+      input.intact_fibula = *intact_fibula;
+      input.fibula = *fibula;
+      if (!flags.keep_bias) {
+        const Vertices n = VertexNormals(input.intact_fibula);
+        input.intact_fibula.vertices += bias_mm * n;
+      }
+    } else {
+      std::printf("no fibula pair (%s beside the intact tibia, truth/bones/fibula.stl): the template is fitted on the base alone\n",
+                  "fibula.stl");
+    }
+  }
   solve::SolveOptions options;
   ApplyFlags(flags, options);
   const auto r = solve::Solve(input, options);
@@ -376,6 +402,10 @@ int main(int argc, char** argv) {
         flags.template_max_rotation = std::atof(argv[++i]);
       else if (a == "--fragment-ambiguity-ratio" && i + 1 < argc)
         flags.fragment_ambiguity_ratio = std::atof(argv[++i]);
+      else if (a == "--no-fibula")
+        flags.fibula = false;
+      else if (a == "--no-assembly-check")
+        flags.assembly_check = false;
       else {
         std::fprintf(stderr, "bench_solve %s: unknown flag %s\n", argv[1], a.c_str());
         return 2;

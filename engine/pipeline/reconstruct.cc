@@ -85,6 +85,26 @@ const RegionSurface* IntactTibia(const SegmentStageResult& intact) {
   return best;
 }
 
+// The intact scan's fibula: its largest fibular region (null when none).
+const RegionSurface* IntactFibula(const SegmentStageResult& intact) {
+  const RegionSurface* best = nullptr;
+  for (const RegionSurface& r : intact.regions) {
+    if (r.region.bone != segment::Bone::kFibula) continue;
+    if (best == nullptr || r.region.volume_mm3 > best->region.volume_mm3) best = &r;
+  }
+  return best;
+}
+
+// The fractured scan's fibula: its largest fibular fragment (null when none).
+const CaseFragment* FracturedFibula(const CaseState& state) {
+  const CaseFragment* best = nullptr;
+  for (const CaseFragment& f : state.fragments) {
+    if (f.bone != segment::Bone::kFibula) continue;
+    if (best == nullptr || f.volume_mm3 > best->volume_mm3) best = &f;
+  }
+  return best;
+}
+
 void AddTimings(CaseState& state, const std::vector<std::pair<std::string, double>>& timings,
                 std::string_view prefix) {
   for (const auto& [name, s] : timings) state.timings_s[std::string(prefix) + name] += s;
@@ -123,6 +143,13 @@ solve::SolveInput SolveInputOf(const ReconstructOptions& options, CaseState& sta
   input.intact = *state.intact_tibia;
   input.mirror_intact = options.mirror_intact;
   input.seed = options.seed;
+  if (state.intact_fibula) {
+    const CaseFragment* fibula = FracturedFibula(state);
+    if (fibula != nullptr) {
+      input.intact_fibula = *state.intact_fibula;
+      input.fibula = fibula->mesh;
+    }
+  }
   const CaseFragment& base = state.fragments[state.base_index];
   input.base.id = base.id;
   input.base.mesh = base.mesh;
@@ -168,6 +195,7 @@ json SolveFragmentJson(const solve::FragmentSolveResult& f) {
                           {"overlap_fraction", f.overlap_fraction}, {"outside_fraction", f.outside_fraction},
                           {"slide_mm", f.slide_mm}, {"contact_fraction", f.contact_fraction},
                           {"note", f.validation_note}}},
+          {"assembly", {{"contact_fraction", f.assembly_contact_fraction}, {"connected_to_base", f.connected_to_base}}},
           {"timings_s", {{"matching", f.matching_seconds}, {"filtering", f.filtering_seconds},
                          {"hypotheses", f.hypotheses_seconds}, {"testing", f.testing_seconds}}},
           {"seconds", f.seconds}};
@@ -197,6 +225,10 @@ Status WriteSolveJson(const solve::SolveResult& s, const fs::path& path) {
         {"whole_base_residual_mean_mm", t.whole_base_residual_mean_mm}, {"ambiguity_note", t.ambiguity_note},
         {"rotation_deg", t.rotation_deg}, {"candidates_beyond_prior", t.candidates_beyond_prior},
         {"prior_note", t.prior_note},
+        // The fibula in the fit (decision 0054).
+        {"fibula_fit", t.fibula_fit}, {"fibula_points", t.fibula_points},
+        {"fibula_residual_mm", t.fibula_residual_mm}, {"fibula_shift_mm", t.fibula_shift_mm},
+        {"fibula_note", t.fibula_note},
         {"stage_thresholds_mm", t.stage_thresholds_mm}, {"threshold_scale", t.threshold_scale}}},
       {"base", SolveFragmentJson(s.base)},
       {"fragments", fragments},
@@ -349,7 +381,13 @@ Status RunSegmentStageOnCase(const ReconstructOptions& options, CaseState& state
   }
   FRACRECON_RETURN_IF_ERROR(CreateDirectory(out_dir / "intact"));
   FRACRECON_RETURN_IF_ERROR(io::WriteStl(tibia->surface.mesh, out_dir / "intact" / "tibia.stl"));
-  const json intact_doc = {{"schema", "fracrecon.intact/v1"},
+  // The intact fibula helps pin the template's roll (decision 0054).
+  const RegionSurface* fibula = IntactFibula(intact);
+  const fs::path fibula_path = out_dir / "intact" / "fibula.stl";
+  std::error_code ignored;
+  fs::remove(fibula_path, ignored);  // a resumed job must not keep a stale one
+  if (fibula != nullptr) FRACRECON_RETURN_IF_ERROR(io::WriteStl(fibula->surface.mesh, fibula_path));
+  json intact_doc = {{"schema", "fracrecon.intact/v1"},
                            {"series_instance_uid", state.intact->series_instance_uid},
                            {"tibia",
                             {{"label", tibia->region.label},
@@ -359,6 +397,12 @@ Status RunSegmentStageOnCase(const ReconstructOptions& options, CaseState& state
                              {"closed", tibia->surface.closed},
                              {"surface", "intact/tibia.stl"}}},
                            {"regions", intact.regions.size()}};
+  if (fibula != nullptr) {
+    intact_doc["fibula"] = {{"label", fibula->region.label},
+                            {"volume_mm3", fibula->region.volume_mm3},
+                            {"mesh_volume_mm3", fibula->surface.volume_mm3},
+                            {"surface", "intact/fibula.stl"}};
+  }
   FRACRECON_RETURN_IF_ERROR(WriteJson(intact_doc, out_dir / "intact" / "segment.json"));
   state.intact_tibia = tibia->surface.mesh;
   // The later stages start from the meshes as persisted, not as computed: STL
@@ -500,6 +544,11 @@ Status LoadSegmentArtifacts(const fs::path& out_dir, CaseState& state) {
   FRACRECON_ASSIGN_OR_RETURN(Mesh tibia, io::ReadStl(out_dir / "intact" / "tibia.stl"));
   state.fragments = std::move(fragments);
   state.intact_tibia = std::move(tibia);
+  state.intact_fibula.reset();
+  if (fs::is_regular_file(out_dir / "intact" / "fibula.stl")) {
+    FRACRECON_ASSIGN_OR_RETURN(Mesh fibula, io::ReadStl(out_dir / "intact" / "fibula.stl"));
+    state.intact_fibula = std::move(fibula);
+  }
   return {};
 }
 

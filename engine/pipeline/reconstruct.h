@@ -79,6 +79,7 @@ struct CaseState {
   std::optional<CtInput> intact;
   std::vector<CaseFragment> fragments;  // segment order (label order)
   std::optional<Mesh> intact_tibia;     // intact scan frame
+  std::optional<Mesh> intact_fibula;    // intact scan frame; unset when the intact scan shows none
   std::optional<classify::ClassifyResult> classes;  // per fragment, same order as `fragments`
   std::optional<solve::SolveResult> solution;
   std::vector<int> solved_fragments;    // indices into `fragments` of SolveResult::fragments, in order

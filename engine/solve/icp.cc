@@ -51,11 +51,17 @@ AlignmentStats EvaluateAlignment(const OrientedPoints& source, const IcpTarget& 
 
 IcpResult PointToPlaneIcp(const OrientedPoints& source, const IcpTarget& target, const RigidTransform& initial,
                           const IcpOptions& options) {
+  return PointToPlaneIcp({IcpTerm{&source, &target, options.excluded_targets}}, initial, options);
+}
+
+IcpResult PointToPlaneIcp(const std::vector<IcpTerm>& terms, const RigidTransform& initial,
+                          const IcpOptions& options) {
   IcpResult result;
   result.transform = initial;
   const double gate2 = options.max_correspondence_distance_mm * options.max_correspondence_distance_mm;
   const double min_cos = std::cos(options.max_normal_angle_deg * std::numbers::pi / 180.0);
-  const int n = source.size();
+  int n = 0;
+  for (const IcpTerm& term : terms) n += term.source->size();
   struct Pair {
     Eigen::Vector3d p, q, normal;
     double r;
@@ -63,26 +69,34 @@ IcpResult PointToPlaneIcp(const OrientedPoints& source, const IcpTarget& target,
   std::vector<Pair> pairs;
   pairs.reserve(static_cast<size_t>(n));
   double extent = 0.0;  // source radius, to turn rotations into displacements
-  Eigen::Vector3d source_center = Eigen::Vector3d::Zero();
   if (n > 0) {
-    source_center = source.points.colwise().mean().transpose();
-    extent = (source.points.rowwise() - source_center.transpose()).rowwise().norm().maxCoeff();
+    Eigen::Vector3d source_center = Eigen::Vector3d::Zero();
+    for (const IcpTerm& term : terms) source_center += term.source->points.colwise().sum().transpose();
+    source_center /= n;
+    for (const IcpTerm& term : terms) {
+      if (term.source->size() == 0) continue;
+      extent = std::max(extent, (term.source->points.rowwise() - source_center.transpose()).rowwise().norm().maxCoeff());
+    }
   }
 
   for (int iter = 0; iter < options.max_iterations; ++iter) {
     result.iterations = iter + 1;
     pairs.clear();
     const RigidTransform& t = result.transform;
-    for (int i = 0; i < n; ++i) {
-      const Eigen::Vector3d p = t.Apply(source.points.row(i).transpose());
-      const auto [j, d2] = target.tree.Nearest(p);
-      if (j < 0 || d2 > gate2) continue;
-      if (options.excluded_targets != nullptr && (*options.excluded_targets)[static_cast<size_t>(j)] != 0) continue;
-      const Eigen::Vector3d nq = target.normals.row(j).transpose();
-      const Eigen::Vector3d np = t.rotation * source.normals.row(i).transpose();
-      if (np.dot(nq) < min_cos) continue;
-      const Eigen::Vector3d q = target.points.row(j).transpose();
-      pairs.push_back({p, q, nq, (p - q).dot(nq)});
+    for (const IcpTerm& term : terms) {
+      const OrientedPoints& source = *term.source;
+      const IcpTarget& target = *term.target;
+      for (int i = 0; i < source.size(); ++i) {
+        const Eigen::Vector3d p = t.Apply(source.points.row(i).transpose());
+        const auto [j, d2] = target.tree.Nearest(p);
+        if (j < 0 || d2 > gate2) continue;
+        if (term.excluded_targets != nullptr && (*term.excluded_targets)[static_cast<size_t>(j)] != 0) continue;
+        const Eigen::Vector3d nq = target.normals.row(j).transpose();
+        const Eigen::Vector3d np = t.rotation * source.normals.row(i).transpose();
+        if (np.dot(nq) < min_cos) continue;
+        const Eigen::Vector3d q = target.points.row(j).transpose();
+        pairs.push_back({p, q, nq, (p - q).dot(nq)});
+      }
     }
     if (options.trim_fraction > 0 && pairs.size() > 10) {
       const auto keep = static_cast<size_t>(std::ceil((1.0 - options.trim_fraction) * pairs.size()));
@@ -130,8 +144,26 @@ IcpResult PointToPlaneIcp(const OrientedPoints& source, const IcpTarget& target,
     }
     result.stop_reason = IcpStopReason::kMaxIterations;
   }
-  result.stats = EvaluateAlignment(source, target, result.transform, options.max_correspondence_distance_mm,
-                                   options.excluded_targets);
+  double sum = 0.0, sum2 = 0.0;
+  int used = 0;
+  for (const IcpTerm& term : terms) {
+    const AlignmentStats s = EvaluateAlignment(*term.source, *term.target, result.transform,
+                                               options.max_correspondence_distance_mm, term.excluded_targets);
+    const int u = s.inliers - s.excluded;
+    result.stats.inliers += s.inliers;
+    result.stats.excluded += s.excluded;
+    sum += s.mean_abs_distance_mm * u;
+    sum2 += s.rms_distance_mm * s.rms_distance_mm * u;
+    used += u;
+  }
+  if (used > 0) {
+    result.stats.mean_abs_distance_mm = sum / used;
+    result.stats.rms_distance_mm = std::sqrt(sum2 / used);
+  }
+  if (n > 0) {
+    result.stats.inlier_fraction = static_cast<double>(result.stats.inliers) / n;
+    result.stats.excluded_fraction = static_cast<double>(result.stats.excluded) / n;
+  }
   return result;
 }
 

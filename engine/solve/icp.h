@@ -80,4 +80,22 @@ AlignmentStats EvaluateAlignment(const OrientedPoints& source, const IcpTarget& 
 IcpResult PointToPlaneIcp(const OrientedPoints& source, const IcpTarget& target,
                           const RigidTransform& initial, const IcpOptions& options = {});
 
+// One source set and the target its points may pair with. Several terms share
+// one rigid transform: the template is fitted on the base fragment and the
+// fibula at once, each surface to its own counterpart, so that a point of one
+// bone never pairs with the other bone's surface across the narrow gap
+// between them. `excluded_targets` as IcpOptions' (null = none; not owned).
+struct IcpTerm {
+  const OrientedPoints* source = nullptr;
+  const IcpTarget* target = nullptr;
+  const std::vector<uint8_t>* excluded_targets = nullptr;
+};
+
+// The same ICP over several terms (options.excluded_targets is not used; each
+// term carries its own). Trimming runs over all pairs together. The result's
+// stats are the terms' together: inliers and excluded summed, distances
+// averaged over every used pair.
+IcpResult PointToPlaneIcp(const std::vector<IcpTerm>& terms, const RigidTransform& initial,
+                          const IcpOptions& options = {});
+
 }  // namespace fracrecon::solve

@@ -51,12 +51,17 @@ struct PreparedFragment {
 };
 
 struct Prepared {
+  std::optional<MirrorPlane> plane;  // set when the intact tibia is mirrored
   Mesh mirrored;
   Eigen::Matrix4d mirror = Eigen::Matrix4d::Identity();
   double gamma = 0.0;
   SurfaceModel template_model;
   PreparedFragment base;
   std::vector<PreparedFragment> fragments;
+  // The fibulae (both or neither): the fractured one's samples beside the
+  // base, and the mirrored intact one as a target.
+  OrientedPoints fibula_beside_base;
+  IcpTarget template_fibula;
 };
 
 DescriptorOptions MakeDescriptorOptions(const SolveOptions& o, double gamma, uint64_t seed) {
@@ -144,6 +149,7 @@ Result<Prepared> Prepare(const SolveInput& input, const SolveOptions& options, b
   auto t0 = Clock::now();
   if (input.mirror_intact) {
     const MirrorPlane plane = input.mirror_plane.value_or(SagittalPlaneThroughCentroid(input.intact));
+    p.plane = plane;
     p.mirror = MirrorMatrix(plane);
     p.mirrored = MirrorMesh(input.intact, plane);
   } else {
@@ -176,6 +182,17 @@ Result<Prepared> Prepare(const SolveInput& input, const SolveOptions& options, b
     p.fragments.push_back(std::move(f));
   }
   timings.push_back({"fragment_descriptors", Since(t0)});
+  if (options.template_fibula && input.fibula.TriangleCount() > 0 && input.intact_fibula.TriangleCount() > 0) {
+    const double normal_radius = options.normal_radius_gamma * p.gamma;
+    // Mirrored across the tibia's plane, so that it keeps its place beside the template.
+    const Mesh mirrored_fibula = p.plane ? MirrorMesh(input.intact_fibula, *p.plane) : input.intact_fibula;
+    const OrientedPoints target = MeshOrientedPoints(mirrored_fibula, normal_radius);
+    p.template_fibula = IcpTarget(target.points, target.normals);
+    const OrientedPoints fibula = MeshOrientedPoints(input.fibula, normal_radius);
+    const OrientedPoints samples =
+        SelectPoints(fibula, SampleByDistance(fibula.points, options.sampling_distance_gamma * p.gamma, input.seed + 104729));
+    p.fibula_beside_base = FibulaBesideBase(samples, p.base.model.samples);
+  }
   return p;
 }
 
@@ -305,6 +322,88 @@ void NoteValidation(const PoseValidation& v, FragmentSolveResult& r) {
   r.validation_note = note;
 }
 
+// The share of `from`'s fracture samples (at pose_from) within the contact
+// distance of `to`'s surface (at pose_to).
+double ContactShare(const PreparedFragment& from, const RigidTransform& pose_from, const PreparedFragment& to,
+                    const RigidTransform& pose_to, double distance_mm) {
+  const int n = from.fracture_samples.size();
+  if (n == 0 || to.body.size() == 0) return 0.0;
+  const RigidTransform into_to = pose_to.Inverse() * pose_from;
+  const double d2 = distance_mm * distance_mm;
+  int touching = 0;
+  for (int i = 0; i < n; ++i) {
+    if (to.body_tree.Nearest(into_to.Apply(from.fracture_samples.points.row(i).transpose())).second <= d2) ++touching;
+  }
+  return static_cast<double>(touching) / n;
+}
+
+// SolveOptions::require_connected: every placed fragment not joined to the
+// base through touching placed pieces is set unplaced. A breadth-first walk
+// from the base over the pairs whose contact share reaches the bound;
+// fragments at a manual pose start joined.
+// Returns the fragments it set unplaced.
+std::vector<int> CheckAssembly(const Prepared& p, const SolveInput& input, const SolveOptions& options,
+                               const RigidTransform& base_pose, const std::vector<RigidTransform>& poses,
+                               SolveResult& result) {
+  const size_t nf = p.fragments.size();
+  // Node 0 is the base, node k + 1 fragment k.
+  std::vector<int> nodes = {-1};
+  for (size_t k = 0; k < nf; ++k) {
+    if (result.fragments[k].status == FragmentStatus::kPlaced) nodes.push_back(static_cast<int>(k));
+  }
+  const auto piece = [&](int node) -> const PreparedFragment& {
+    return node < 0 ? p.base : p.fragments[static_cast<size_t>(node)];
+  };
+  const auto pose = [&](int node) { return node < 0 ? base_pose : poses[static_cast<size_t>(node)]; };
+  const double distance = options.contact_distance_gamma * p.gamma;
+  const size_t n = nodes.size();
+  Eigen::MatrixXd contact = Eigen::MatrixXd::Zero(static_cast<long>(n), static_cast<long>(n));
+  for (size_t a = 0; a < n; ++a) {
+    for (size_t b = a + 1; b < n; ++b) {
+      const double share =
+          std::max(ContactShare(piece(nodes[a]), pose(nodes[a]), piece(nodes[b]), pose(nodes[b]), distance),
+                   ContactShare(piece(nodes[b]), pose(nodes[b]), piece(nodes[a]), pose(nodes[a]), distance));
+      contact(static_cast<long>(a), static_cast<long>(b)) = contact(static_cast<long>(b), static_cast<long>(a)) = share;
+    }
+  }
+  std::vector<uint8_t> joined(n, 0);
+  std::vector<size_t> queue = {0};
+  joined[0] = 1;
+  for (size_t a = 1; a < n; ++a) {
+    const FragmentInput& in = input.fragments[static_cast<size_t>(nodes[a])];
+    if (in.fix_pose || result.fragments[static_cast<size_t>(nodes[a])].from_initial_pose) {
+      joined[a] = 1;
+      queue.push_back(a);
+    }
+  }
+  for (size_t q = 0; q < queue.size(); ++q) {
+    for (size_t b = 0; b < n; ++b) {
+      if (!joined[b] && contact(static_cast<long>(queue[q]), static_cast<long>(b)) >= options.connection_contact_fraction) {
+        joined[b] = 1;
+        queue.push_back(b);
+      }
+    }
+  }
+  std::vector<int> removed;
+  for (size_t a = 1; a < n; ++a) {
+    FragmentSolveResult& r = result.fragments[static_cast<size_t>(nodes[a])];
+    r.assembly_contact_fraction = contact.row(static_cast<long>(a)).maxCoeff();
+    r.connected_to_base = joined[a] != 0;
+    if (joined[a] || !options.require_connected) continue;
+    removed.push_back(nodes[a]);
+    char why[240];
+    std::snprintf(why, sizeof why,
+                  "placed by its outer surface alone: with every fragment in place its fracture surfaces touch no "
+                  "piece joined to the base (largest contact %.2f of the fracture samples, %.2f needed)",
+                  r.assembly_contact_fraction, options.connection_contact_fraction);
+    r.status = FragmentStatus::kUnplaced;
+    r.why_unplaced = why;
+    r.transform = RigidTransform::Identity();
+    spdlog::debug("solve: fragment {} unplaced: {}", r.id, r.why_unplaced);
+  }
+  return removed;
+}
+
 }  // namespace
 
 Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, const Progress& progress) {
@@ -362,6 +461,12 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   ta.ambiguity_distance_mm = options.template_ambiguity_distance_mm;
   ta.ambiguity_ratio = options.template_ambiguity_ratio;
   if (input.mirror_intact) ta.max_rotation_deg = options.template_max_rotation_deg;
+  if (p.template_fibula.size() > 0) {
+    ta.fibula_points = &p.fibula_beside_base;
+    ta.template_fibula = &p.template_fibula;
+    ta.fibula_max_residual_mm = options.fibula_max_residual_gamma * g;
+    ta.fibula_base_ratio = options.fibula_base_ratio;
+  }
   FRACRECON_ASSIGN_OR_RETURN(const TemplateAlignment alignment,
                              AlignTemplateToBase(tm, p.base.model, ta, progress.Sub(0.3, 0.4)));
   const RigidTransform base_pose = alignment.base_to_template;
@@ -386,6 +491,12 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   tr.rotation_deg = alignment.rotation_deg;
   tr.candidates_beyond_prior = alignment.candidates_beyond_prior;
   tr.prior_note = alignment.prior_note;
+  tr.fibula_fit = alignment.fibula_fit;
+  tr.fibula_points = alignment.fibula_points;
+  tr.fibula_residual_mm = alignment.fibula_residual.mean_abs_distance_mm;
+  tr.fibula_shift_mm = alignment.fibula_shift_mm;
+  tr.fibula_note = alignment.fibula_note;
+  if (!tr.fibula_note.empty()) spdlog::warn("solve: template pose: {}", tr.fibula_note);
   if (!tr.prior_note.empty()) spdlog::warn("solve: template pose: {}", tr.prior_note);
   if (!tr.ambiguity_note.empty()) spdlog::warn("solve: template pose ambiguous: {}", tr.ambiguity_note);
   // Residual-scaled thresholds: a contralateral template that fits the base
@@ -491,7 +602,8 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       }
       if (!pr.placed) {
         r.why_unplaced = pr.why;
-        if (attempt > 0) r.why_unplaced += " (also when tried again after the other fragments)";
+        if (attempt == 1) r.why_unplaced += " (also when tried again after the other fragments)";
+        if (attempt == 2) r.why_unplaced += " (also when tried again without the pieces the assembly check removed)";
         r.seconds += Since(tk);
         spdlog::debug("solve: fragment {} unplaced: {}", in.id, r.why_unplaced);
         return pr.ambiguous;
@@ -524,6 +636,38 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
     }
   }
   result.timings.push_back({"placement", Since(t0)});
+  t0 = Clock::now();
+  const std::vector<int> removed = CheckAssembly(p, input, options, base_pose, poses, result);
+  if (!removed.empty()) {
+    // The pieces it removed may have kept others out (by overlap, or by
+    // occupying their template surface): the fragments left unplaced are
+    // searched once more among the pieces that stay, those it removed last,
+    // and the assembly is checked again (its verdict then stands).
+    std::fill(occupied.begin(), occupied.end(), uint8_t{0});
+    std::fill(claimed.begin(), claimed.end(), uint8_t{0});
+    neighbours.resize(1);
+    occupy(TransformPoints(p.base.model.dense, base_pose).points);
+    for (const int k : result.placement_order) {
+      const size_t i = static_cast<size_t>(k);
+      if (result.fragments[i].status != FragmentStatus::kPlaced) continue;
+      occupy(TransformPoints(p.fragments[i].model.dense, poses[i]).points);
+      neighbours.push_back({.points = &p.fragments[i].body, .tree = &p.fragments[i].body_tree, .pose = poses[i]});
+    }
+    const auto was_removed = [&](int k) { return std::find(removed.begin(), removed.end(), k) != removed.end(); };
+    for (const bool removed_pass : {false, true}) {
+      for (const int k : result.placement_order) {
+        const FragmentSolveResult& r = result.fragments[static_cast<size_t>(k)];
+        if (r.status == FragmentStatus::kPlaced || !p.fragments[static_cast<size_t>(k)].usable ||
+            was_removed(k) != removed_pass) {
+          continue;
+        }
+        FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("solve"));
+        FRACRECON_RETURN_IF_ERROR(place(k, 2));
+      }
+    }
+    CheckAssembly(p, input, options, base_pose, poses, result);
+  }
+  result.timings.push_back({"assembly_check", Since(t0)});
   FRACRECON_RETURN_IF_ERROR(Finish(p, input, options, base_pose, poses, result, progress.Sub(0.95, 1.0)));
   result.total_seconds = Since(start);
   progress.Report(1.0, "solve done");

@@ -43,6 +43,11 @@ struct SolveInput {
   std::vector<FragmentInput> fragments;  // the others, any order (placed largest first)
   // Manual coarse pose of the template: mirrored intact frame → fractured frame.
   std::optional<RigidTransform> template_pose;
+  // The fibulae, to pin the template's roll about the shaft (decision 0054):
+  // the intact scan's fibula (intact frame, mirrored with the tibia) and the
+  // fractured scan's (fractured frame). Either empty = the base alone.
+  Mesh intact_fibula;
+  Mesh fibula;
   uint64_t seed = 1;
 };
 
@@ -105,6 +110,12 @@ struct SolveOptions {
   // it undid the two half-turn template flips of the parametric asymmetric
   // phantoms but put two exact-mirror fragments wrong (decision 0013).
   double template_max_rotation_deg = 0.0;
+  // The fibula in the template fit (TemplateAlignmentOptions::fibula_points;
+  // used when SolveInput has both fibulae). Its residual bound is
+  // fibula_max_residual_gamma · γ. (0, inf), [1, inf)
+  bool template_fibula = true;
+  double fibula_max_residual_gamma = 1.5;
+  double fibula_base_ratio = 1.5;
   // Residual-scaled staged thresholds: the fragments' thresholds are
   // stage_thresholds_gamma · γ_eff with γ_eff = max(γ, k · r / t_3), where r is
   // the template's residual on the distal fit samples (mean |point-to-plane|),
@@ -154,6 +165,16 @@ struct SolveOptions {
   double contact_distance_gamma = 2.0;
   // The winner spun 180° about its mean outer normal is tested as a rival
   // (with the ambiguity check; see StagedTestOptions::symmetry_probe).
+  // The assembly check (decision 0054): after every fragment has had its
+  // turn, a placed fragment must be joined to the base through placed pieces
+  // whose fracture surfaces touch (a share of at least
+  // connection_contact_fraction of one piece's fracture samples within
+  // contact_distance_gamma·γ of the other). One that floats free is placed by
+  // its outer surface alone, which a contralateral template does not pin; it
+  // is reported unplaced. Fragments at a manual initial or fixed pose count
+  // as joined. [0, 1]
+  bool require_connected = true;
+  double connection_contact_fraction = 0.25;
   bool symmetry_probe = true;
   bool weakest_mode_probes = true;  // with it: steps both ways along the fit's weakest mode (StagedTestOptions)
 };
@@ -190,6 +211,12 @@ struct FragmentSolveResult {
   double outside_fraction = -1.0;   // of fracture-surface samples beyond the template surface
   double slide_mm = -1.0;           // weakest-direction slide per residual RMS (large = the fit does not pin the pose)
   double contact_fraction = -1.0;   // of fracture-surface samples touching the base or a placed fragment
+  // The assembly check: the largest share of this fragment's fracture samples
+  // touching one other placed piece, or of that piece's touching this one,
+  // with every fragment in place (-1 = not checked), and whether it is joined
+  // to the base.
+  double assembly_contact_fraction = -1.0;
+  bool connected_to_base = false;
   std::string validation_note;      // the figures in words
   // Per-step search time (s): spin-image matching, consistency filtering,
   // hypothesis grouping, staged testing (with validation and rivals).
@@ -234,6 +261,14 @@ struct TemplateSolveResult {
   double rotation_deg = 0.0;
   int candidates_beyond_prior = 0;
   std::string prior_note;
+  // The fibula in the fit (decision 0054): kept or not, its samples beside the
+  // base, its residual (mean |point-to-plane|), how far it moved the template
+  // from the base-only fit, and why it was not used.
+  bool fibula_fit = false;
+  int fibula_points = 0;
+  double fibula_residual_mm = 0.0;
+  double fibula_shift_mm = 0.0;
+  std::string fibula_note;
   // The fragments' staged thresholds (mm) and γ_eff / γ.
   std::array<double, 3> stage_thresholds_mm = {0, 0, 0};
   double threshold_scale = 1.0;

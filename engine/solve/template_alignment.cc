@@ -76,7 +76,40 @@ OrientedPoints DistalSamples(const OrientedPoints& samples, const TemplateAlignm
   return SelectPoints(samples, near);
 }
 
+// The fibula samples (fractured frame) whose counterpart the intact scan
+// shows: mapped by `pose` into the template frame, their projection on the
+// template's long axis lies within the mirrored intact fibula's extent, less
+// `margin_mm` at each end. A sample beyond the intact field of view would
+// count against every pose.
+OrientedPoints FibulaInView(const OrientedPoints& fibula, const IcpTarget& template_fibula, const Axes& template_axes,
+                            const RigidTransform& pose, double margin_mm) {
+  if (fibula.size() == 0 || template_fibula.size() == 0) return {};
+  const Eigen::Vector3d axis = template_axes.axes.col(0);
+  const Eigen::VectorXd along = (template_fibula.points.rowwise() - template_axes.centroid.transpose()) * axis;
+  const double lo = along.minCoeff() + margin_mm, hi = along.maxCoeff() - margin_mm;
+  std::vector<int> kept;
+  for (int i = 0; i < fibula.size(); ++i) {
+    const double t = (pose.Apply(fibula.points.row(i).transpose()) - template_axes.centroid).dot(axis);
+    if (t >= lo && t <= hi) kept.push_back(i);
+  }
+  return SelectPoints(fibula, kept);
+}
+
 }  // namespace
+
+OrientedPoints FibulaBesideBase(const OrientedPoints& fibula_samples, const OrientedPoints& base_outer) {
+  if (fibula_samples.size() == 0 || base_outer.size() < 3 || !(base_outer.areas.sum() > 0)) return {};
+  const Axes axes = WeightedAxes(base_outer);
+  const Eigen::Vector3d axis = axes.axes.col(0);
+  const Eigen::VectorXd along = (base_outer.points.rowwise() - axes.centroid.transpose()) * axis;
+  const double lo = along.minCoeff(), hi = along.maxCoeff();
+  std::vector<int> beside;
+  for (int i = 0; i < fibula_samples.size(); ++i) {
+    const double t = (fibula_samples.points.row(i).transpose() - axes.centroid).dot(axis);
+    if (t >= lo && t <= hi) beside.push_back(i);
+  }
+  return SelectPoints(fibula_samples, beside);
+}
 
 Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model, const SurfaceModel& base,
                                               const TemplateAlignmentOptions& options, const Progress& progress) {
@@ -161,12 +194,15 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
   }
   const double gate = options.residual_gate_mm;
   // RMS point-to-plane with points beyond the gate counted at the gate.
-  const auto clipped_rms = [&](const OrientedPoints& pts, const RigidTransform& pose) {
-    const AlignmentStats a = EvaluateAlignment(pts, target, pose, gate);
+  const auto clipped_rms_to = [&](const OrientedPoints& pts, const IcpTarget& to, const RigidTransform& pose) {
+    const AlignmentStats a = EvaluateAlignment(pts, to, pose, gate);
     const int n = pts.size();
     if (n == 0) return 1e300;
     const double used = a.inliers - a.excluded;
     return std::sqrt((a.rms_distance_mm * a.rms_distance_mm * used + (n - a.inliers) * gate * gate) / n);
+  };
+  const auto clipped_rms = [&](const OrientedPoints& pts, const RigidTransform& pose) {
+    return clipped_rms_to(pts, target, pose);
   };
   struct Fit {
     IcpResult whole, distal;
@@ -194,7 +230,7 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
     return f;
   };
   Fit fit = refine(candidates[best]);
-  const size_t chosen_index = best;
+  size_t chosen_index = best;
   if (distal_usable) {
     for (size_t i = 0; i < candidates.size(); ++i) {
       // Candidates beyond the prior are compared too: one that fits about as
@@ -215,8 +251,126 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
       }
     }
   }
+  std::string chosen_method = candidates[chosen_index].method;
+  if (options.fibula_points != nullptr && options.template_fibula != nullptr) {
+    const OrientedPoints& fit_set = distal_usable ? distal : base.samples;
+    const IcpTarget& fibula_target = *options.template_fibula;
+    const Axes template_axes = WeightedAxes(template_model.dense);
+    const OrientedPoints fibula =
+        FibulaInView(*options.fibula_points, fibula_target, template_axes, fit.pose, 2.0 * gate);
+    out.fibula_points = fibula.size();
+    if (out.fibula_points < std::max(12, options.min_fibula_points) || fibula_target.size() < 12) {
+      out.fibula_note = "fibula not used: too few of its samples beside the base and within the intact scan (" +
+                        std::to_string(out.fibula_points) + ")";
+    } else {
+      // Joint score: clipped RMS over the base's fit samples and the fibula together.
+      const auto joint_score = [&](const RigidTransform& pose) {
+        const double b = clipped_rms(fit_set, pose), f = clipped_rms_to(fibula, fibula_target, pose);
+        const double nb = fit_set.size(), nf = fibula.size();
+        return std::sqrt((nb * b * b + nf * f * f) / (nb + nf));
+      };
+      const IcpTerm fibula_term{&fibula, &fibula_target, nullptr};
+      const auto refine_joint = [&](const RigidTransform& start) {
+        Fit f;
+        f.whole = PointToPlaneIcp({IcpTerm{&base.samples, &target, nullptr}, fibula_term}, start, options.refine);
+        f.pose = f.whole.transform;
+        if (distal_usable) {
+          f.distal = PointToPlaneIcp({IcpTerm{&distal, &target, nullptr}, fibula_term}, f.pose, options.refine);
+          if (f.distal.stop_reason != IcpStopReason::kDegenerate &&
+              f.distal.stop_reason != IcpStopReason::kTooFewCorrespondences) {
+            f.distal_kept = true;
+            f.pose = f.distal.transform;
+          }
+        }
+        f.distal_score = joint_score(f.pose);
+        return f;
+      };
+      // Starts: every eligible coarse candidate, whatever its base-only rank
+      // (a half turn about the shaft can pass the base's staged test, and
+      // only the fibula tells it apart), and the base-only fit rolled about
+      // the template's long axis, the few rolls that put the fibula nearest
+      // its counterpart: the coarse candidates' rolls are arbitrary on a
+      // near-cylindrical shaft, and ICP does not turn the fibula in from
+      // beyond the gate.
+      struct Start {
+        RigidTransform pose;
+        std::string method;
+        size_t candidate;  // index into candidates, or candidates.size() for a roll
+      };
+      std::vector<Start> starts;
+      for (size_t i = 0; i < candidates.size(); ++i) {
+        if (!eligible[i]) continue;
+        const Candidate& c = candidates[i];
+        starts.push_back({c.outcome.rejected_at_stage == 0 ? c.pose : c.outcome.pose, c.method, i});
+      }
+      std::vector<std::pair<double, RigidTransform>> rolls;
+      const Eigen::Vector3d center = fit.pose.Apply(WeightedAxes(base.samples).centroid);
+      for (int k = 0; k < options.fibula_roll_steps; ++k) {
+        RigidTransform roll;
+        roll.rotation = Eigen::AngleAxisd(2.0 * std::numbers::pi * k / options.fibula_roll_steps,
+                                          template_axes.axes.col(0))
+                            .toRotationMatrix();
+        roll.translation = center - roll.rotation * center;
+        const RigidTransform seed = roll * fit.pose;
+        if (options.max_rotation_deg > 0 && RotationAngleDeg(seed) > options.max_rotation_deg) continue;
+        rolls.push_back({joint_score(seed), seed});
+      }
+      std::sort(rolls.begin(), rolls.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+      for (size_t k = 0; k < rolls.size() && k < static_cast<size_t>(options.fibula_roll_starts); ++k) {
+        starts.push_back({rolls[k].second, "roll", candidates.size()});
+      }
+      std::vector<Fit> joint;
+      size_t joint_best = 0;
+      for (size_t i = 0; i < starts.size(); ++i) {
+        joint.push_back(refine_joint(starts[i].pose));
+        if (joint[i].distal_score < joint[joint_best].distal_score) joint_best = i;
+      }
+      const Fit& jf = joint[joint_best];
+      out.fibula_residual = EvaluateAlignment(fibula, fibula_target, jf.pose, gate);
+      out.fibula_shift_mm = MeanPoseDistance(fit_set, jf.pose, fit.pose);
+      const double base_joint = clipped_rms(fit_set, jf.pose), base_only = clipped_rms(fit_set, fit.pose);
+      char note[240];
+      if (out.fibula_residual.mean_abs_distance_mm > options.fibula_max_residual_mm ||
+          out.fibula_residual.inlier_fraction < options.fibula_min_inlier_fraction) {
+        std::snprintf(note, sizeof note,
+                      "fibula not used: it does not fit the mirrored intact fibula (residual %.2f mm, %.0f%% within "
+                      "%.1f mm); broken or displaced beside the base?",
+                      out.fibula_residual.mean_abs_distance_mm, 100.0 * out.fibula_residual.inlier_fraction, gate);
+        out.fibula_note = note;
+      } else if (base_joint > options.fibula_base_ratio * base_only) {
+        std::snprintf(note, sizeof note,
+                      "fibula not used: fitting it costs the base too much (distal RMS %.3f vs %.3f mm alone)",
+                      base_joint, base_only);
+        out.fibula_note = note;
+      } else {
+        out.fibula_fit = true;
+        fit = jf;
+        const Start& won = starts[joint_best];
+        if (won.candidate < candidates.size()) chosen_index = won.candidate;
+        chosen_method = won.method + "+fibula";
+        // The starts compared again by the joint score: the fibula is what
+        // pins the pose now, so the ambiguity is judged with it.
+        out.candidates.clear();
+        out.ambiguity_note.clear();
+        for (size_t i = 0; i < starts.size(); ++i) {
+          const double apart = MeanPoseDistance(fit_set, joint[i].pose, fit.pose);
+          const bool is_candidate = starts[i].candidate < candidates.size();
+          const HypothesisOutcome* o = is_candidate ? &candidates[starts[i].candidate].outcome : nullptr;
+          out.candidates.push_back({starts[i].method, o ? rank(*o) : 0, o ? last_error(*o) : -1.0,
+                                    joint[i].distal_score, apart});
+          if (i != joint_best && apart > options.ambiguity_distance_mm &&
+              joint[i].distal_score <= options.ambiguity_ratio * fit.distal_score && out.ambiguity_note.empty()) {
+            std::snprintf(note, sizeof note,
+                          "a %s pose %.1f mm away fits the distal base and the fibula about as well (RMS %.3f vs %.3f mm)",
+                          starts[i].method.c_str(), apart, joint[i].distal_score, fit.distal_score);
+            out.ambiguity_note = note;
+          }
+        }
+      }
+    }
+  }
   const Candidate& chosen = candidates[chosen_index];
-  out.coarse_method = chosen.method;
+  out.coarse_method = chosen_method;
   out.passed_staged_test = chosen.outcome.passed;
   out.refine = fit.whole;
   out.distal_refine = fit.distal;

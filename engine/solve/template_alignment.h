@@ -63,7 +63,38 @@ struct TemplateAlignmentOptions {
   // roll is the patient frame's; docs/decisions/0013). 0 = no prior (frames
   // unrelated, e.g. a synthetic test). [0, 180]
   double max_rotation_deg = 0.0;
+  // The fibula (docs/decisions/0054): the fractured leg's fibula samples
+  // beside the base (fractured frame; FibulaBesideBase) and the mirrored
+  // intact fibula (template frame). A short piece of near-cylindrical shaft
+  // does not pin the template's roll and tilt against a contralateral bone
+  // that differs by a millimetre; the fibula, some 15-20 mm off the tibial
+  // axis and held to it by the syndesmosis and the interosseous membrane,
+  // does. When both are given, every coarse candidate is refined on base and
+  // fibula together and the best joint fit is kept if its fibula residual
+  // (mean |point-to-plane|) is at most fibula_max_residual_mm with at least
+  // fibula_min_inlier_fraction of the fibula within the gate, and its base
+  // residual (clipped RMS of the distal samples) is at most
+  // fibula_base_ratio times the base-only fit's; otherwise (a fibula broken
+  // and displaced beside the base, a segmentation that merged it) the
+  // base-only fit stays, with a note. Not owned; null or empty = base only.
+  const OrientedPoints* fibula_points = nullptr;
+  const IcpTarget* template_fibula = nullptr;
+  int min_fibula_points = 30;                 // [12, inf)
+  double fibula_max_residual_mm = 2.0;        // (0, inf)
+  double fibula_min_inlier_fraction = 0.7;    // [0, 1]
+  double fibula_base_ratio = 1.5;             // [1, inf)
+  // Roll starts: the base-only fit turned about the template's long axis in
+  // fibula_roll_steps equal steps; the fibula_roll_starts best (by the joint
+  // score before refinement) are refined too. [1, inf), [0, inf)
+  int fibula_roll_steps = 24;
+  int fibula_roll_starts = 3;
 };
+
+// The fibula samples that lie beside the base fragment: those whose
+// projection on the base's long axis falls within the axial extent of the
+// base's outer samples (the proximal fibula, above the plafond, where a
+// pilon fracture seldom moves it).
+OrientedPoints FibulaBesideBase(const OrientedPoints& fibula_samples, const OrientedPoints& base_outer);
 
 // One coarse candidate that was refined (distal fit only): its route, how far
 // it got in the staged test (4 = passed), its error there, and the clipped RMS
@@ -105,6 +136,16 @@ struct TemplateAlignment {
   int candidates_beyond_prior = 0;
   std::string prior_note;
   double rotation_deg = 0.0;  // rotation angle of base_to_template
+  // The fibula (TemplateAlignmentOptions::fibula_points): whether the joint
+  // fit was kept, its fibula samples, the fibula's residual at the final pose
+  // (or at the refused joint pose), how far (mean displacement of the distal
+  // samples) the joint fit moved the template from the base-only fit, and why
+  // it was not kept.
+  bool fibula_fit = false;
+  int fibula_points = 0;
+  AlignmentStats fibula_residual;
+  double fibula_shift_mm = 0.0;
+  std::string fibula_note;
 };
 
 Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model, const SurfaceModel& base,

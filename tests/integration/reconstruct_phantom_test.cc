@@ -97,24 +97,20 @@ TEST(ReconstructPhantom, ExactMirrorCasePlacesItsFragments) {
   // The exact-mirror target: >= 95 % of the fragments within 1 mm.
   EXPECT_GE(e.share_within_pct, 95.0) << e.fragments_within << " of " << e.fragments_true;
   // The target for the global alignment error is <= 0.35 mm; on
-  // segmented surfaces it is not met yet (0.93 mm measured on this case), so
+  // segmented surfaces it is not met yet (0.48 mm measured on this case at
+  // decision 0054, 0.93 mm before), so
   // it is printed for the record, not asserted: the placement targets above
   // are what this test holds.
   std::printf("  global alignment error %.3f mm (target 0.35 mm)\n", run.result.global_alignment_error_mm);
 }
 
-// KNOWN FAILURE, disabled (decision 0053): on an asymmetric case whose
-// fragments segment correctly the solver places some of them wrong.
-// - Until 0053 this ran seed 7 and passed by luck. The segmentation merged four
-//   of its five fragments into the base, leaving little to place, and the base
-//   region's match to truth F1 was a near tie (now 36,585 voxels of F1 against
-//   36,594 of F2). 0053's boundary refinement flipped it.
-// - On seeds 2 and 5 (5 fragments, all segmented apart, Dice 0.89-0.98) the
-//   solver placed F2 at 8.6 mm and F3 at 37 mm TRE (seed 2), F2 at 26 mm and F5 at
-//   39 mm (seed 5).
-//   The wrong pieces then blocked the right spots of the rest by overlap.
-// Re-enable it when the solver refuses such poses; seed 2 is the honest case.
-TEST(ReconstructPhantom, DISABLED_AsymmetricContralateralCaseNeverPlacesWrong) {
+// An asymmetric case whose five fragments segment apart (Dice 0.89-0.98).
+// Until decision 0054 the solver placed two of them wrong here (F2 at 8.6 mm,
+// F3 at 37 mm TRE): the template, fitted on the short base alone, was 10.6°
+// off in roll. With the fibula in the template fit and the assembly check,
+// nothing is placed more than 5 mm wrong (here every non-base fragment is
+// left unplaced, which solve.json explains).
+TEST(ReconstructPhantom, AsymmetricContralateralCaseNeverPlacesWrong) {
   testing::TempDir dir("reconstruct-asym");
   phantom::PhantomOptions options;
   options.seed = 2;

@@ -76,5 +76,36 @@ TEST(Icp, IgnoresExcludedTargets) {
   EXPECT_NEAR(s.excluded_fraction, static_cast<double>(upper) / all.size(), 1e-12);
 }
 
+// A shaft that is a body of revolution leaves the roll about its axis free;
+// a second body off the axis (the fibula beside the tibia), matched to its
+// own counterpart in the same fit, pins it.
+TEST(Icp, ASecondBodyOffTheAxisPinsTheRollABodyOfRevolutionLeavesFree) {
+  Mesh shaft = MakeIcosphere(Eigen::Vector3d::Zero(), 1.0, 4);
+  Mesh rod = shaft;
+  for (int v = 0; v < shaft.VertexCount(); ++v) {
+    const Eigen::Vector3d u = shaft.vertices.row(v).transpose();
+    shaft.vertices.row(v) = Eigen::Vector3d(12.0 * u.x(), 12.0 * u.y(), 40.0 * u.z()).transpose();
+    rod.vertices.row(v) = Eigen::Vector3d(22.0 + 3.0 * u.x(), 3.0 * u.y(), 35.0 * u.z()).transpose();
+  }
+  shaft.normals = VertexNormals(shaft);
+  rod.normals = VertexNormals(rod);
+  const OrientedPoints s = MeshOrientedPoints(shaft, 0.0), f = MeshOrientedPoints(rod, 0.0);
+  const IcpTarget shaft_target(s.points, s.normals), rod_target(f.points, f.normals);
+  const RigidTransform rolled = RigidTransform::RotationAbout(Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), 8 * kRad);
+  const IcpOptions o{.max_iterations = 100, .max_correspondence_distance_mm = 6.0};
+  const IcpResult alone = PointToPlaneIcp(s, shaft_target, rolled, o);
+  EXPECT_GT(AngleBetween(alone.transform, RigidTransform::Identity()) / kRad, 4.0);  // the roll stays
+  const IcpResult both = PointToPlaneIcp({IcpTerm{&s, &shaft_target, nullptr}, IcpTerm{&f, &rod_target, nullptr}}, rolled, o);
+  EXPECT_LT(AngleBetween(both.transform, RigidTransform::Identity()) / kRad, 0.1);
+  EXPECT_LT(both.transform.translation.norm(), 0.05);
+  EXPECT_EQ(both.stats.inliers, s.size() + f.size());
+  EXPECT_LT(both.stats.mean_abs_distance_mm, 0.01);
+  // Each term pairs only with its own target: the shaft alone as one term of
+  // two gives the single-term result exactly.
+  const OrientedPoints none;
+  const IcpResult one = PointToPlaneIcp({IcpTerm{&s, &shaft_target, nullptr}, IcpTerm{&none, &rod_target, nullptr}}, rolled, o);
+  EXPECT_TRUE(one.transform.ToMatrix4().isApprox(alone.transform.ToMatrix4(), 1e-12));
+}
+
 }  // namespace
 }  // namespace fracrecon::solve

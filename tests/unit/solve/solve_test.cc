@@ -90,6 +90,46 @@ TEST(Solve, ExactMirrorTemplateRecoversEveryFragmentAndRejectsAForeignOne) {
   EXPECT_EQ(g->fragments.back().status, FragmentStatus::kUnplaced);
 }
 
+// The assembly check (decision 0054): with the ring of bone between the base
+// and the distal pieces missing, the pieces fit the exact template perfectly
+// but touch nothing joined to the base. Without the check they are placed
+// (rightly, here); with it they are reported unplaced, as a piece whose place
+// rests on its outer surface alone is on a contralateral template.
+TEST(Solve, PiecesThatTouchNothingJoinedToTheBaseAreNotPlaced) {
+  const auto c = CutSyntheticBone(Bone(), 3, 11);
+  SolveInput in = MakeSolveInput(c, MakeIntact(Bone(), 3), 5);
+  std::vector<uint8_t> keep(static_cast<size_t>(in.base.mesh.TriangleCount()), 0);
+  std::vector<uint8_t> outer;
+  for (int f = 0; f < in.base.mesh.TriangleCount(); ++f) {
+    bool above = true;
+    for (int k = 0; k < 3; ++k) above = above && in.base.mesh.vertices(in.base.mesh.triangles(f, k), 2) > -5.0;
+    keep[static_cast<size_t>(f)] = above ? 1 : 0;
+    if (above) outer.push_back(in.base.outer_faces[static_cast<size_t>(f)]);
+  }
+  in.base.mesh = SubmeshOfFaces(in.base.mesh, keep);
+  in.base.outer_faces = outer;
+  SolveOptions loose;
+  loose.require_connected = false;
+  const auto placed = Solve(in, loose);
+  ASSERT_TRUE(placed.ok()) << placed.error().ToString();
+  ExpectRecovered(c, *placed, 0.5, 2.0);
+  const auto checked = Solve(in);
+  ASSERT_TRUE(checked.ok()) << checked.error().ToString();
+  for (const FragmentSolveResult& f : checked->fragments) {
+    SCOPED_TRACE(f.id);
+    EXPECT_EQ(f.status, FragmentStatus::kUnplaced);
+    EXPECT_NE(f.why_unplaced.find("outer surface alone"), std::string::npos) << f.why_unplaced;
+    EXPECT_FALSE(f.connected_to_base);
+    EXPECT_GE(f.assembly_contact_fraction, 0.0);
+    EXPECT_TRUE(f.transform.rotation.isIdentity());
+  }
+  // With the base whole, the same pieces touch it and are placed.
+  const auto whole = Solve(MakeSolveInput(c, MakeIntact(Bone(), 3), 5));
+  ASSERT_TRUE(whole.ok());
+  ExpectRecovered(c, *whole, 0.5, 2.0);
+  for (const FragmentSolveResult& f : whole->fragments) EXPECT_TRUE(f.connected_to_base) << f.id;
+}
+
 TEST(Solve, SameSeedGivesIdenticalTransforms) {
   const auto c = CutSyntheticBone(Bone(), 3, 31);
   const SolveInput in = MakeSolveInput(c, MakeIntact(Bone(), 8, 0.3, 0.1), 42);

@@ -1,7 +1,9 @@
 #include "engine/solve/template_alignment.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <numbers>
 
 #include <gtest/gtest.h>
 
@@ -112,6 +114,73 @@ TEST(TemplateAlignment, DistalFitIgnoresAProximalShapeDifference) {
   ASSERT_TRUE(w.ok());
   EXPECT_FALSE(w->distal_fit);
   EXPECT_NEAR(testing::MeanTre(near_fracture, w->base_to_template, a->refine.transform), 0.0, 1e-9);
+}
+
+// A body-of-revolution shaft does not pin the template's roll; the fibula
+// beside it does (decision 0054). And a fibula that has moved away from its
+// place beside the base is not used: the base-only fit stays, with a note.
+TEST(TemplateAlignment, TheFibulaPinsTheRollOfAShaftOfRevolution) {
+  Mesh tibia = MakeIcosphere(Eigen::Vector3d::Zero(), 1.0, 4);
+  Mesh fibula = tibia;
+  for (int v = 0; v < tibia.VertexCount(); ++v) {
+    const Eigen::Vector3d u = tibia.vertices.row(v).transpose();
+    // A flared distal end (z < 0) pins the slide along the axis, not the roll.
+    const double flare = 1.0 + 0.4 * std::pow(std::max(0.0, -u.z()), 2);
+    tibia.vertices.row(v) = Eigen::Vector3d(12.0 * flare * u.x(), 12.0 * flare * u.y(), 45.0 * u.z()).transpose();
+    fibula.vertices.row(v) = Eigen::Vector3d(24.0 + 3.0 * u.x(), 3.0 * u.y(), 40.0 * u.z()).transpose();
+  }
+  tibia.normals = VertexNormals(tibia);
+  fibula.normals = VertexNormals(fibula);
+  const double g = MeanEdgeLength(tibia);
+  const DescriptorOptions d{.gamma_mm = g};
+  const auto tm = BuildTemplateModel(tibia, d);
+  ASSERT_TRUE(tm.ok());
+  std::vector<uint8_t> faces(static_cast<size_t>(tibia.TriangleCount()), 0);
+  for (int f = 0; f < tibia.TriangleCount(); ++f) faces[static_cast<size_t>(f)] = tibia.vertices(tibia.triangles(f, 0), 2) > -15 ? 1 : 0;
+  const RigidTransform move =
+      RigidTransform::FromAxisAngle(Eigen::Vector3d(0.3, 0.2, 1).normalized(), 0.35, Eigen::Vector3d(10, 5, -8));
+  const Mesh base_mesh = Transformed(SubmeshOfFaces(tibia, faces), move);
+  const auto base = BuildFragmentModel(base_mesh, tm->bins, d);
+  ASSERT_TRUE(base.ok());
+  const OrientedPoints template_fibula = MeshOrientedPoints(fibula, 2 * g);
+  const IcpTarget fibula_target(template_fibula.points, template_fibula.normals);
+  const auto beside = [&](const RigidTransform& where) {
+    const OrientedPoints all = MeshOrientedPoints(Transformed(fibula, where), 2 * g);
+    return FibulaBesideBase(SelectPoints(all, SampleByDistance(all.points, 1.5 * g, 3)), base->samples);
+  };
+  const OrientedPoints fractured_fibula = beside(move);
+  ASSERT_GT(fractured_fibula.size(), 30);
+  TemplateAlignmentOptions o;
+  o.placement.staged.thresholds_mm = {8 * g, 4 * g, 2 * g};
+  o.placement.staged.min_inlier_fraction = 0.6;
+  o.refine = {.max_iterations = 80, .max_correspondence_distance_mm = 3 * g};
+  o.residual_gate_mm = 3 * g;
+  o.fibula_points = &fractured_fibula;
+  o.template_fibula = &fibula_target;
+  const auto a = AlignTemplateToBase(*tm, *base, o);
+  ASSERT_TRUE(a.ok()) << a.error().ToString();
+  EXPECT_TRUE(a->fibula_fit) << a->fibula_note;
+  EXPECT_LT(a->fibula_residual.mean_abs_distance_mm, 0.05);
+  const double rotation_error_deg = AngleBetween(a->base_to_template, move.Inverse()) * 180.0 / std::numbers::pi;
+  EXPECT_LT(rotation_error_deg, 0.5);
+  EXPECT_LT(testing::MeanTre(base_mesh, a->base_to_template, move.Inverse()), 0.1);
+
+  // The fibula shifted 10 mm away from the base: not used, and the result is
+  // the base-only fit.
+  const OrientedPoints displaced = beside(RigidTransform{.translation = Eigen::Vector3d(10, 0, 0)} * move);
+  o.fibula_points = &displaced;
+  const auto b = AlignTemplateToBase(*tm, *base, o);
+  ASSERT_TRUE(b.ok()) << b.error().ToString();
+  EXPECT_FALSE(b->fibula_fit);
+  EXPECT_NE(b->fibula_note.find("fibula not used"), std::string::npos) << b->fibula_note;
+  o.fibula_points = nullptr;
+  const auto c = AlignTemplateToBase(*tm, *base, o);
+  ASSERT_TRUE(c.ok());
+  EXPECT_TRUE(b->base_to_template.ToMatrix4().isApprox(c->base_to_template.ToMatrix4(), 1e-12));
+  // Without the fibula the roll is whatever the coarse candidates left.
+  const double alone_deg = AngleBetween(c->base_to_template, move.Inverse()) * 180.0 / std::numbers::pi;
+  std::printf("  rotation error: with the fibula %.3f deg, base alone %.1f deg\n", rotation_error_deg, alone_deg);
+  EXPECT_GT(alone_deg, 5.0);
 }
 
 // The real left/right pair of one person: the mirrored left tibia on the right
