@@ -95,6 +95,16 @@ OrientedPoints FibulaInView(const OrientedPoints& fibula, const IcpTarget& templ
   return SelectPoints(fibula, kept);
 }
 
+// At most `limit` of the points, evenly spread over their order (the
+// samples are spread over the surface already); all when limit <= 0.
+OrientedPoints EveryKth(const OrientedPoints& points, int limit) {
+  if (limit <= 0 || points.size() <= limit) return points;
+  const int step = (points.size() + limit - 1) / limit;
+  std::vector<int> kept;
+  for (int i = 0; i < points.size(); i += step) kept.push_back(i);
+  return SelectPoints(points, kept);
+}
+
 }  // namespace
 
 OrientedPoints FibulaBesideBase(const OrientedPoints& fibula_samples, const OrientedPoints& base_outer) {
@@ -256,8 +266,9 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
     const OrientedPoints& fit_set = distal_usable ? distal : base.samples;
     const IcpTarget& fibula_target = *options.template_fibula;
     const Axes template_axes = WeightedAxes(template_model.dense);
-    const OrientedPoints fibula =
-        FibulaInView(*options.fibula_points, fibula_target, template_axes, fit.pose, 2.0 * gate);
+    const OrientedPoints fibula = EveryKth(
+        FibulaInView(*options.fibula_points, fibula_target, template_axes, fit.pose, 2.0 * gate),
+        options.max_fibula_points);
     out.fibula_points = fibula.size();
     if (out.fibula_points < std::max(12, options.min_fibula_points) || fibula_target.size() < 12) {
       out.fibula_note = "fibula not used: too few of its samples beside the base and within the intact scan (" +

@@ -80,6 +80,10 @@ struct TemplateAlignmentOptions {
   const OrientedPoints* fibula_points = nullptr;
   const IcpTarget* template_fibula = nullptr;
   int min_fibula_points = 30;                 // [12, inf)
+  // More fibula samples than this are thinned evenly: a few hundred pin the
+  // roll, and a fine clinical scan gives thousands (9.4 s of template fit on
+  // a 512² case with 3,248 samples, 6.9 s with 361; decision 0054). 0 = all. [0, inf)
+  int max_fibula_points = 400;
   double fibula_max_residual_mm = 2.0;        // (0, inf)
   double fibula_min_inlier_fraction = 0.7;    // [0, 1]
   double fibula_base_ratio = 1.5;             // [1, inf)
