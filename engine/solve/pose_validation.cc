@@ -72,6 +72,28 @@ double WeakestSlideMm(const OrientedPoints& source, const IcpTarget& target, con
   return WeakestFitMode(source, target, pose, gate_mm, noise_floor_mm, excluded).slide_mm;
 }
 
+double ContactFraction(const RigidTransform& pose, const OrientedPoints& fracture,
+                       const std::vector<SolidNeighbour>& neighbours, double distance_mm) {
+  if (fracture.size() == 0) return 0.0;
+  std::vector<RigidTransform> inverse;
+  for (const SolidNeighbour& n : neighbours) inverse.push_back(n.pose.Inverse());
+  const double contact2 = distance_mm * distance_mm;
+  int touching = 0;
+  for (int i = 0; i < fracture.size(); ++i) {
+    const Eigen::Vector3d p = pose.Apply(fracture.points.row(i).transpose());
+    for (size_t j = 0; j < neighbours.size(); ++j) {
+      const SolidNeighbour& n = neighbours[j];
+      if (n.tree == nullptr || n.tree->size() == 0) continue;
+      const auto [q, d2] = n.tree->Nearest(inverse[j].Apply(p));
+      if (q >= 0 && d2 <= contact2) {
+        ++touching;
+        break;
+      }
+    }
+  }
+  return static_cast<double>(touching) / fracture.size();
+}
+
 PoseValidation ValidatePose(const RigidTransform& pose, const PoseValidationInput& input,
                             const OrientedPoints& outer_samples, const IcpTarget& target,
                             const PoseValidationOptions& options) {
@@ -106,21 +128,7 @@ PoseValidation ValidatePose(const RigidTransform& pose, const PoseValidationInpu
   // Fracture faces against the placed pieces: a reduced fragment's fracture
   // surface meets its neighbours' across the fracture line.
   if (input.fracture != nullptr && input.fracture->size() > 0 && !input.neighbours.empty()) {
-    const double contact2 = options.contact_distance_mm * options.contact_distance_mm;
-    int touching = 0;
-    for (int i = 0; i < input.fracture->size(); ++i) {
-      const Eigen::Vector3d p = pose.Apply(input.fracture->points.row(i).transpose());
-      for (size_t j = 0; j < input.neighbours.size(); ++j) {
-        const SolidNeighbour& n = input.neighbours[j];
-        if (n.tree == nullptr || n.tree->size() == 0) continue;
-        const auto [q, d2] = n.tree->Nearest(inverse[j].Apply(p));
-        if (q >= 0 && d2 <= contact2) {
-          ++touching;
-          break;
-        }
-      }
-    }
-    v.contact_fraction = static_cast<double>(touching) / input.fracture->size();
+    v.contact_fraction = ContactFraction(pose, *input.fracture, input.neighbours, options.contact_distance_mm);
   }
   // Fracture faces beyond the template surface.
   if (input.fracture != nullptr && input.fracture->size() > 0 && target.size() > 0) {

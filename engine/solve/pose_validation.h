@@ -71,6 +71,11 @@ struct PoseValidation {
   std::string failed;             // "overlap", "outside", "slide" (first failed check), empty when passed
 };
 
+// The share of `fracture` points (fragment frame, moved by `pose`) within
+// distance_mm of a neighbour's surface (PoseValidation::contact_fraction).
+double ContactFraction(const RigidTransform& pose, const OrientedPoints& fracture,
+                       const std::vector<SolidNeighbour>& neighbours, double distance_mm);
+
 // Figures and verdict for `pose` (fragment frame → template frame).
 // `outer_samples` (fragment frame) against `target` give the slide figure.
 PoseValidation ValidatePose(const RigidTransform& pose, const PoseValidationInput& input,

@@ -326,15 +326,8 @@ void NoteValidation(const PoseValidation& v, FragmentSolveResult& r) {
 // distance of `to`'s surface (at pose_to).
 double ContactShare(const PreparedFragment& from, const RigidTransform& pose_from, const PreparedFragment& to,
                     const RigidTransform& pose_to, double distance_mm) {
-  const int n = from.fracture_samples.size();
-  if (n == 0 || to.body.size() == 0) return 0.0;
-  const RigidTransform into_to = pose_to.Inverse() * pose_from;
-  const double d2 = distance_mm * distance_mm;
-  int touching = 0;
-  for (int i = 0; i < n; ++i) {
-    if (to.body_tree.Nearest(into_to.Apply(from.fracture_samples.points.row(i).transpose())).second <= d2) ++touching;
-  }
-  return static_cast<double>(touching) / n;
+  return ContactFraction(pose_from, from.fracture_samples,
+                         {{.points = &to.body, .tree = &to.body_tree, .pose = pose_to}}, distance_mm);
 }
 
 // SolveOptions::require_connected: every placed fragment not joined to the
