@@ -2,20 +2,27 @@
 // accuracy over several seeds, for an exact-mirror template and for a
 // deformed, noisy one. Usage:
 //   bench_solve [subdivisions=5] [seeds=5] [pieces=5] [ambiguity_ratio=default] [validation=1]
+//               [retry_within=1] [assembly_check=1]
 // (ambiguity_ratio 0 disables the ambiguity refusal; validation 0 turns off the
-// pose validation and the symmetry probe, docs/decisions/0011).
+// pose validation and the symmetry probe, docs/decisions/0011; retry_within 0
+// lets a retried ambiguous fragment take any pose, docs/decisions/0055;
+// assembly_check 0 keeps fragments that touch nothing joined to the base, 0054).
 //
 // Second mode, the solver alone on a reconstructed phantom case's segmented
 // and classified surfaces (no segmentation re-run):
 //   bench_solve --resolve CASE_DIR RESULT_DIR OUT_DIR [--no-validation] [--whole-base] [--fixed-thresholds]
 //               [--distal MM] [--threshold-scale K] [--refuse-ambiguous-template]
 //               [--template-ambiguity-ratio R] [--template-max-rotation DEG] [--fragment-ambiguity-ratio R]
-//               [--no-fibula] [--no-assembly-check]
+//               [--no-fibula] [--no-assembly-check] [--oracle]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
 // ("summary ... le1 le2 wrong unplaced notfound ... template_rot_err_deg
 // truth_from_mirror_deg": the template's rotation error against the truth).
+// --oracle gives every segmented fragment that RESULT_DIR's evaluation matches
+// to a non-base true fragment that fragment's true pose as its initial pose:
+// what the staged test, the checks and the refinement make of the segmented
+// surface at the truth (a placement the search missed or a refusal there).
 //
 // Third mode, the solver alone on a phantom case's TRUE fragment surfaces and
 // classes (no segmentation or classification error; docs/decisions/0012):
@@ -33,6 +40,7 @@
 // template's residuals and its distance from the phantom's own distal mirror
 // fit, and a "summary" line. The fibulae join the template fit when
 // INTACT_STL has a fibula.stl beside it (--no-fibula: not).
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -88,6 +96,30 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   options.require_connected = flags.assembly_check;
 }
 
+// --resolve --oracle: the true pose of each segmented fragment that the
+// evaluation of `result_dir` matches to a non-base true fragment, as its
+// initial pose. Only non-base tibial fragments take one (the solver's rule).
+bool SetOraclePoses(const std::filesystem::path& case_dir, const std::filesystem::path& result_dir,
+                    const pipeline::CaseState& state, pipeline::ReconstructOptions& options) {
+  const auto truth = io::ReadTruth(case_dir / "truth.json");
+  const auto evaluation = evaluate::EvaluateCase(case_dir, result_dir);
+  if (!truth.ok() || !evaluation.ok()) {
+    std::fprintf(stderr, "--oracle: %s\n",
+                 (!truth.ok() ? truth.error() : evaluation.error()).ToString().c_str());
+    return false;
+  }
+  std::map<std::string, RigidTransform> true_pose;
+  for (const io::TruthFragment& t : truth->fragments) true_pose[t.id] = t.transform;
+  for (const auto& f : evaluation->fragments) {
+    if (f.truth_is_base || !f.predicted_id || !f.predicted_status) continue;
+    const auto it = std::find_if(state.fragments.begin(), state.fragments.end(),
+                                 [&](const pipeline::CaseFragment& c) { return c.id == *f.predicted_id; });
+    if (it == state.fragments.end() || it->base || it->bone != segment::Bone::kTibia) continue;
+    options.initial_poses[*f.predicted_id] = {.pose = true_pose.at(f.truth_id), .fix_pose = false};
+  }
+  return true;
+}
+
 int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& source,
             const std::filesystem::path& out, const ModeFlags& flags) {
   namespace fs = std::filesystem;
@@ -104,8 +136,16 @@ int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& 
   pipeline::ReconstructOptions options;
   options.engine_version = "bench_solve";
   ApplyFlags(flags, options.solve);
-  for (const Status& st : {pipeline::LoadSegmentArtifacts(out, state), pipeline::LoadClassifyArtifacts(out, state),
-                           pipeline::RunSolveStage(options, state, out), pipeline::RunAnalyzeStage(options, state, out)}) {
+  for (const Status& st :
+       {pipeline::LoadSegmentArtifacts(out, state), pipeline::LoadClassifyArtifacts(out, state)}) {
+    if (!st.ok()) {
+      std::fprintf(stderr, "%s\n", st.error().ToString().c_str());
+      return 1;
+    }
+  }
+  if (flags.oracle && !SetOraclePoses(case_dir, source, state, options)) return 1;
+  for (const Status& st :
+       {pipeline::RunSolveStage(options, state, out), pipeline::RunAnalyzeStage(options, state, out)}) {
     if (!st.ok()) {
       std::fprintf(stderr, "%s\n", st.error().ToString().c_str());
       return 1;
@@ -380,7 +420,7 @@ int main(int argc, char** argv) {
     ModeFlags flags;
     for (int i = resolve ? 5 : 4; i < argc; ++i) {
       const std::string a = argv[i];
-      if (a == "--oracle" && truth)
+      if (a == "--oracle")
         flags.oracle = true;
       else if (a == "--no-validation")
         flags.validation = false;
@@ -426,6 +466,8 @@ int main(int argc, char** argv) {
     options.pose_validation = false;
     options.symmetry_probe = false;
   }
+  if (argc > 6 && std::atoi(argv[6]) == 0) options.retry_within_ambiguous_poses = false;
+  if (argc > 7 && std::atoi(argv[7]) == 0) options.require_connected = false;
   int ambiguous_all = 0;
   const Mesh bone = testing::MakeSyntheticBone(subdivisions);
   std::printf("template: %d vertices, γ = %.3f mm; %d pieces; %d seeds\n", bone.VertexCount(),
@@ -454,7 +496,10 @@ int main(int argc, char** argv) {
       int placed = 0;
       double tre_sum = 0, tre_max = 0, rot_max = 0;
       for (size_t k = 0; k < c.pieces.size(); ++k) {
-        if (r->fragments[k].why_unplaced.rfind("ambiguous", 0) == 0) ++ambiguous_all;
+        if (r->fragments[k].status == solve::FragmentStatus::kUnplaced &&
+            r->fragments[k].why_unplaced.rfind("ambiguous", 0) == 0) {
+          ++ambiguous_all;
+        }
         validated_all += r->fragments[k].rejected_by_validation > 0 ? 1 : 0;
         matching_s += r->fragments[k].matching_seconds;
         ++matching_n;

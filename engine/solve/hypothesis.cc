@@ -203,6 +203,7 @@ void CheckRivals(const std::vector<HypothesisOutcome>& outcomes, const OrientedP
     if (d < options.ambiguity_distance_mm) continue;
     search.ambiguous = true;
     search.rival_distance_mm = d;
+    search.rival_pose = q.pose;
     search.rival_error_mm = q.stage_errors_mm[2];
     search.rival_contact_fraction = q.validation.contact_fraction;
   }

@@ -127,6 +127,7 @@ struct HypothesisSearch {
   // outcome is the refused winner's).
   bool ambiguous = false;
   double rival_distance_mm = 0.0;
+  RigidTransform rival_pose;  // the rival's pose, when ambiguous
   double rival_error_mm = 0.0;
   double rival_contact_fraction = 0.0;  // PoseValidation::contact_fraction of the rival (0 without validation)
   bool rival_from_symmetry_probe = false;

@@ -54,6 +54,7 @@ Result<PlacementResult> PlaceFragment(const SurfaceModel& template_model, const 
   out.outcome = search.outcome;
   out.placed = search.placed;
   out.ambiguous = search.ambiguous;
+  out.rival_pose = search.rival_pose;
   if (search.placed) {
     out.winner = search.winner;
     out.winner_was_given_pose = search.winner < static_cast<int>(given_poses.size());

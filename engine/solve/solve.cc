@@ -4,7 +4,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numeric>
+#include <string>
 
 #include <spdlog/spdlog.h>
 
@@ -397,6 +399,29 @@ std::vector<int> CheckAssembly(const Prepared& p, const SolveInput& input, const
   return removed;
 }
 
+// A fragment refused as ambiguous is tried again once the other pieces are
+// in place, so that they can rule one of its two poses out. The new winner
+// must then be one of those two poses (within `distance_mm`): a third pose
+// winning means the new neighbours changed what fits, not that they settled
+// the question (on deformed synthetic templates such third poses were the
+// wrong placements: docs/decisions/0055-solve-retry-keeps-the-ambiguous-poses.md).
+// Empty when accepted, else the reason for refusing it.
+std::string RetryLeftTheAmbiguousPoses(const OrientedPoints& samples, const RigidTransform& winner,
+                                       const std::vector<RigidTransform>& ambiguous, double distance_mm,
+                                       const SolveOptions& options) {
+  if (!options.retry_within_ambiguous_poses || ambiguous.empty()) return {};
+  double nearest = std::numeric_limits<double>::infinity();
+  for (const RigidTransform& a : ambiguous) nearest = std::min(nearest, MeanPoseDistance(samples, a, winner));
+  if (nearest <= distance_mm) return {};
+  char why[240];
+  std::snprintf(
+      why, sizeof why,
+      "ambiguous, and when tried again after the other fragments a third pose won, %.1f mm from either "
+      "of the two that had both fitted",
+      nearest);
+  return why;
+}
+
 }  // namespace
 
 Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, const Progress& progress) {
@@ -531,6 +556,9 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   // The pieces in place, as solids for the pose validation.
   std::vector<SolidNeighbour> neighbours = {{.points = &p.base.body, .tree = &p.base.body_tree, .pose = base_pose}};
   int rank = 0;
+  // Per fragment, the poses that made it ambiguous in an earlier try (the
+  // refused winner and its rival).
+  std::vector<std::vector<RigidTransform>> ambiguous_poses(nf);
   // One fragment's search against the template as it is now (occupancy and
   // neighbours of the pieces placed so far); true when it was refused as
   // ambiguous, so that it can be tried again once the others are in place.
@@ -593,8 +621,18 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
         // Validation off: the figures of the placed pose, for the record.
         NoteValidation(ValidatePose(pr.pose, validation, f.model.samples, full_target, po.staged.validation_options), r);
       }
-      if (!pr.placed) {
-        r.why_unplaced = pr.why;
+      // A manual initial pose that wins is a person's choice, not a third pose.
+      const std::string refused =
+          pr.placed && !pr.winner_was_given_pose
+              ? RetryLeftTheAmbiguousPoses(f.model.samples, pr.pose, ambiguous_poses[static_cast<size_t>(k)],
+                                           po.staged.ambiguity_distance_mm, options)
+              : std::string();
+      if (pr.ambiguous) {
+        ambiguous_poses[static_cast<size_t>(k)].push_back(pr.outcome.pose);
+        ambiguous_poses[static_cast<size_t>(k)].push_back(pr.rival_pose);
+      }
+      if (!pr.placed || !refused.empty()) {
+        r.why_unplaced = refused.empty() ? pr.why : refused;
         if (attempt == 1) r.why_unplaced += " (also when tried again after the other fragments)";
         if (attempt == 2) r.why_unplaced += " (also when tried again without the pieces the assembly check removed)";
         r.seconds += Since(tk);
@@ -602,6 +640,7 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
         return pr.ambiguous;
       }
       r.status = FragmentStatus::kPlaced;
+      r.why_unplaced.clear();  // a reason from an earlier try
       r.from_initial_pose = pr.winner_was_given_pose;
       poses[static_cast<size_t>(k)] = pr.pose;
     }

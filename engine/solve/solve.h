@@ -88,6 +88,10 @@ struct SolveOptions {
   // A fragment refused as ambiguous is searched once more after every other
   // fragment has had its turn, against the occupancy and solids they add.
   bool retry_ambiguous = true;
+  // A retried fragment (after an ambiguity refusal, or in the assembly
+  // check's second search) is placed only at one of the poses that made it
+  // ambiguous; a third pose winning leaves it unplaced.
+  bool retry_within_ambiguous_poses = true;
   int ambiguity_extra_batches = 1;
   // Template alignment: a contralateral bone is not the patient's own, so its
   // staged thresholds are looser (see docs/decisions/0010-solve-template.md).

@@ -191,10 +191,12 @@ TEST(Solve, AmbiguousFitsAreRefusedNotPlacedWrong) {
     ASSERT_TRUE(r.ok()) << r.error().ToString();
     for (size_t k = 0; k < c.pieces.size(); ++k) {
       const FragmentSolveResult& f = r->fragments[k];
-      if (f.why_unplaced.rfind("ambiguous", 0) == 0) ++refused;
-      if (f.status == FragmentStatus::kPlaced && MeanTre(c.pieces[k].mesh, f.transform, c.pieces[k].truth) > 5.0) {
-        ++wrong;
-      }
+      if (f.status == FragmentStatus::kUnplaced && f.why_unplaced.rfind("ambiguous", 0) == 0) ++refused;
+      if (f.status != FragmentStatus::kPlaced) continue;
+      // A piece refused at first and placed when tried again carries no
+      // reason from the refused try.
+      EXPECT_EQ(f.why_unplaced, "") << f.id;
+      if (MeanTre(c.pieces[k].mesh, f.transform, c.pieces[k].truth) > 5.0) ++wrong;
     }
   }
   EXPECT_EQ(wrong, 0);
@@ -235,6 +237,34 @@ TEST(Solve, StagedThresholdsScaleWithTheTemplateResidualAndNothingIsPlacedWrong)
     const FragmentSolveResult& f = r->fragments[k];
     if (f.status != FragmentStatus::kPlaced) continue;
     EXPECT_LT(MeanTre(c.pieces[k].mesh, f.transform, c.pieces[k].truth), 5.0) << f.id;
+  }
+}
+
+// A fragment refused as ambiguous is searched again once the others are in
+// place (and again after the assembly check removes pieces). On these two
+// deformed-template cases the retry used to place pieces 10-28 mm wrong at a
+// third pose, neither of the two that had made the piece ambiguous (decision
+// 0055); held to those two, nothing is placed wrong.
+TEST(Solve, ARetriedFragmentIsPlacedOnlyAtOneOfItsAmbiguousPoses) {
+  for (const bool within : {false, true}) {
+    SCOPED_TRACE(within ? "retry within the ambiguous poses" : "any pose on the retry");
+    int wrong = 0, third_pose = 0;
+    for (const int s : {13, 25}) {
+      const auto c = CutSyntheticBone(Bone(), 5, 100 + s);
+      SolveOptions options;
+      options.retry_within_ambiguous_poses = within;
+      const auto r = Solve(MakeSolveInput(c, MakeIntact(Bone(), 200 + s, 0.6, 0.3), s), options);
+      ASSERT_TRUE(r.ok()) << r.error().ToString();
+      for (size_t k = 0; k < c.pieces.size(); ++k) {
+        const FragmentSolveResult& f = r->fragments[k];
+        if (f.why_unplaced.find("a third pose won") != std::string::npos) ++third_pose;
+        if (f.status != FragmentStatus::kPlaced) continue;
+        EXPECT_EQ(f.why_unplaced, "") << f.id;  // no reason left over from a refused try
+        if (MeanTre(c.pieces[k].mesh, f.transform, c.pieces[k].truth) > 5.0) ++wrong;
+      }
+    }
+    EXPECT_EQ(wrong > 0, !within);
+    EXPECT_EQ(third_pose > 0, within);
   }
 }
 
