@@ -1,5 +1,6 @@
 #include "engine/solve/pose_validation.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -72,13 +73,12 @@ double WeakestSlideMm(const OrientedPoints& source, const IcpTarget& target, con
   return WeakestFitMode(source, target, pose, gate_mm, noise_floor_mm, excluded).slide_mm;
 }
 
-double ContactFraction(const RigidTransform& pose, const OrientedPoints& fracture,
-                       const std::vector<SolidNeighbour>& neighbours, double distance_mm) {
-  if (fracture.size() == 0) return 0.0;
+std::vector<uint8_t> ContactFlags(const RigidTransform& pose, const OrientedPoints& fracture,
+                                  const std::vector<SolidNeighbour>& neighbours, double distance_mm) {
+  std::vector<uint8_t> touching(static_cast<size_t>(fracture.size()), 0);
   std::vector<RigidTransform> inverse;
   for (const SolidNeighbour& n : neighbours) inverse.push_back(n.pose.Inverse());
   const double contact2 = distance_mm * distance_mm;
-  int touching = 0;
   for (int i = 0; i < fracture.size(); ++i) {
     const Eigen::Vector3d p = pose.Apply(fracture.points.row(i).transpose());
     for (size_t j = 0; j < neighbours.size(); ++j) {
@@ -86,12 +86,19 @@ double ContactFraction(const RigidTransform& pose, const OrientedPoints& fractur
       if (n.tree == nullptr || n.tree->size() == 0) continue;
       const auto [q, d2] = n.tree->Nearest(inverse[j].Apply(p));
       if (q >= 0 && d2 <= contact2) {
-        ++touching;
+        touching[static_cast<size_t>(i)] = 1;
         break;
       }
     }
   }
-  return static_cast<double>(touching) / fracture.size();
+  return touching;
+}
+
+double ContactFraction(const RigidTransform& pose, const OrientedPoints& fracture,
+                       const std::vector<SolidNeighbour>& neighbours, double distance_mm) {
+  if (fracture.size() == 0) return 0.0;
+  const std::vector<uint8_t> touching = ContactFlags(pose, fracture, neighbours, distance_mm);
+  return static_cast<double>(std::count(touching.begin(), touching.end(), uint8_t{1})) / fracture.size();
 }
 
 PoseValidation ValidatePose(const RigidTransform& pose, const PoseValidationInput& input,

@@ -13,6 +13,7 @@
 //    and slides with no change of fit).
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -71,8 +72,11 @@ struct PoseValidation {
   std::string failed;             // "overlap", "outside", "slide" (first failed check), empty when passed
 };
 
-// The share of `fracture` points (fragment frame, moved by `pose`) within
-// distance_mm of a neighbour's surface (PoseValidation::contact_fraction).
+// Per `fracture` point (fragment frame, moved by `pose`): 1 when a
+// neighbour's surface lies within distance_mm, else 0.
+std::vector<uint8_t> ContactFlags(const RigidTransform& pose, const OrientedPoints& fracture,
+                                  const std::vector<SolidNeighbour>& neighbours, double distance_mm);
+// The share of those points (PoseValidation::contact_fraction).
 double ContactFraction(const RigidTransform& pose, const OrientedPoints& fracture,
                        const std::vector<SolidNeighbour>& neighbours, double distance_mm);
 

@@ -324,18 +324,23 @@ void NoteValidation(const PoseValidation& v, FragmentSolveResult& r) {
   r.validation_note = note;
 }
 
-// The share of `from`'s fracture samples (at pose_from) within the contact
+// Per fracture sample of `from` (at pose_from): 1 within the contact
 // distance of `to`'s surface (at pose_to).
-double ContactShare(const PreparedFragment& from, const RigidTransform& pose_from, const PreparedFragment& to,
-                    const RigidTransform& pose_to, double distance_mm) {
-  return ContactFraction(pose_from, from.fracture_samples,
-                         {{.points = &to.body, .tree = &to.body_tree, .pose = pose_to}}, distance_mm);
+std::vector<uint8_t> ContactFlagsOn(const PreparedFragment& from, const RigidTransform& pose_from,
+                                    const PreparedFragment& to, const RigidTransform& pose_to,
+                                    double distance_mm) {
+  return ContactFlags(pose_from, from.fracture_samples,
+                      {{.points = &to.body, .tree = &to.body_tree, .pose = pose_to}}, distance_mm);
 }
 
 // SolveOptions::require_connected: every placed fragment not joined to the
-// base through touching placed pieces is set unplaced. A breadth-first walk
-// from the base over the pairs whose contact share reaches the bound;
-// fragments at a manual pose start joined.
+// base through touching placed pieces is set unplaced. The joined set grows
+// from the base (and the fragments at a manual pose): a piece joins when at
+// least the bound's share of its fracture samples touches pieces already
+// joined, taken together, or when that share of one joined piece's fracture
+// samples touches it (a small piece filling a notch of a large one). Taken
+// together, because a piece of a comminuted fracture meets several
+// neighbours, each over part of its fracture surface (decision 0055).
 // Returns the fragments it set unplaced.
 std::vector<int> CheckAssembly(const Prepared& p, const SolveInput& input, const SolveOptions& options,
                                const RigidTransform& base_pose, const std::vector<RigidTransform>& poses,
@@ -352,45 +357,58 @@ std::vector<int> CheckAssembly(const Prepared& p, const SolveInput& input, const
   const auto pose = [&](int node) { return node < 0 ? base_pose : poses[static_cast<size_t>(node)]; };
   const double distance = options.contact_distance_gamma * p.gamma;
   const size_t n = nodes.size();
-  Eigen::MatrixXd contact = Eigen::MatrixXd::Zero(static_cast<long>(n), static_cast<long>(n));
+  // touch[a][b]: which of a's fracture samples touch b.
+  std::vector<std::vector<std::vector<uint8_t>>> touch(n, std::vector<std::vector<uint8_t>>(n));
   for (size_t a = 0; a < n; ++a) {
-    for (size_t b = a + 1; b < n; ++b) {
-      const double share =
-          std::max(ContactShare(piece(nodes[a]), pose(nodes[a]), piece(nodes[b]), pose(nodes[b]), distance),
-                   ContactShare(piece(nodes[b]), pose(nodes[b]), piece(nodes[a]), pose(nodes[a]), distance));
-      contact(static_cast<long>(a), static_cast<long>(b)) = contact(static_cast<long>(b), static_cast<long>(a)) = share;
+    for (size_t b = 0; b < n; ++b) {
+      if (a != b)
+        touch[a][b] =
+            ContactFlagsOn(piece(nodes[a]), pose(nodes[a]), piece(nodes[b]), pose(nodes[b]), distance);
     }
   }
+  const auto share = [](const std::vector<uint8_t>& flags) {
+    return flags.empty()
+               ? 0.0
+               : static_cast<double>(std::count(flags.begin(), flags.end(), uint8_t{1})) / flags.size();
+  };
   std::vector<uint8_t> joined(n, 0);
-  std::vector<size_t> queue = {0};
   joined[0] = 1;
   for (size_t a = 1; a < n; ++a) {
     const FragmentInput& in = input.fragments[static_cast<size_t>(nodes[a])];
-    if (in.fix_pose || result.fragments[static_cast<size_t>(nodes[a])].from_initial_pose) {
-      joined[a] = 1;
-      queue.push_back(a);
-    }
+    if (in.fix_pose || result.fragments[static_cast<size_t>(nodes[a])].from_initial_pose) joined[a] = 1;
   }
-  for (size_t q = 0; q < queue.size(); ++q) {
+  // a's contact with the joined pieces: its own samples touching any of them,
+  // or the most of one joined piece's samples touching a.
+  const auto contact_with_joined = [&](size_t a) {
+    std::vector<uint8_t> any(touch[a][a == 0 ? 1 : 0].size(), 0);
+    double reverse = 0.0;
     for (size_t b = 0; b < n; ++b) {
-      if (!joined[b] && contact(static_cast<long>(queue[q]), static_cast<long>(b)) >= options.connection_contact_fraction) {
-        joined[b] = 1;
-        queue.push_back(b);
-      }
+      if (b == a || !joined[b]) continue;
+      for (size_t i = 0; i < any.size(); ++i) any[i] |= touch[a][b][i];
+      reverse = std::max(reverse, share(touch[b][a]));
+    }
+    return std::max(share(any), reverse);
+  };
+  for (bool grew = n > 1; grew;) {
+    grew = false;
+    for (size_t a = 1; a < n; ++a) {
+      if (!joined[a] && contact_with_joined(a) >= options.connection_contact_fraction)
+        joined[a] = grew = true;
     }
   }
   std::vector<int> removed;
   for (size_t a = 1; a < n; ++a) {
     FragmentSolveResult& r = result.fragments[static_cast<size_t>(nodes[a])];
-    r.assembly_contact_fraction = contact.row(static_cast<long>(a)).maxCoeff();
+    r.assembly_contact_fraction = contact_with_joined(a);
     r.connected_to_base = joined[a] != 0;
     if (joined[a] || !options.require_connected) continue;
     removed.push_back(nodes[a]);
     char why[240];
-    std::snprintf(why, sizeof why,
-                  "placed by its outer surface alone: with every fragment in place its fracture surfaces touch no "
-                  "piece joined to the base (largest contact %.2f of the fracture samples, %.2f needed)",
-                  r.assembly_contact_fraction, options.connection_contact_fraction);
+    std::snprintf(
+        why, sizeof why,
+        "placed by its outer surface alone: with every fragment in place its fracture surfaces touch the "
+        "pieces joined to the base over %.2f of their samples (%.2f needed)",
+        r.assembly_contact_fraction, options.connection_contact_fraction);
     r.status = FragmentStatus::kUnplaced;
     r.why_unplaced = why;
     r.transform = RigidTransform::Identity();

@@ -171,9 +171,10 @@ struct SolveOptions {
   // (with the ambiguity check; see StagedTestOptions::symmetry_probe).
   // The assembly check (decision 0054): after every fragment has had its
   // turn, a placed fragment must be joined to the base through placed pieces
-  // whose fracture surfaces touch (a share of at least
-  // connection_contact_fraction of one piece's fracture samples within
-  // contact_distance_gamma·γ of the other). One that floats free is placed by
+  // whose fracture surfaces touch: at least connection_contact_fraction of
+  // its fracture samples within contact_distance_gamma·γ of the pieces
+  // already joined, taken together, or that share of one joined piece's
+  // fracture samples within that distance of it. One that floats free is placed by
   // its outer surface alone, which a contralateral template does not pin; it
   // is reported unplaced. Fragments at a manual initial or fixed pose count
   // as joined. [0, 1]
@@ -215,10 +216,10 @@ struct FragmentSolveResult {
   double outside_fraction = -1.0;   // of fracture-surface samples beyond the template surface
   double slide_mm = -1.0;           // weakest-direction slide per residual RMS (large = the fit does not pin the pose)
   double contact_fraction = -1.0;   // of fracture-surface samples touching the base or a placed fragment
-  // The assembly check: the largest share of this fragment's fracture samples
-  // touching one other placed piece, or of that piece's touching this one,
-  // with every fragment in place (-1 = not checked), and whether it is joined
-  // to the base.
+  // The assembly check, with every fragment in place (-1 = not checked): the
+  // share of this fragment's fracture samples touching the pieces joined to
+  // the base, taken together, or the largest share of one joined piece's
+  // touching this one; and whether it is joined to the base.
   double assembly_contact_fraction = -1.0;
   bool connected_to_base = false;
   std::string validation_note;      // the figures in words

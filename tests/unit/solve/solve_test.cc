@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -265,6 +266,25 @@ TEST(Solve, ARetriedFragmentIsPlacedOnlyAtOneOfItsAmbiguousPoses) {
     }
     EXPECT_EQ(wrong > 0, !within);
     EXPECT_EQ(third_pose > 0, within);
+  }
+}
+
+// A piece of a comminuted fracture meets several neighbours, each over part
+// of its fracture surface. On these exact-mirror cases one piece (seed 1) and
+// two (seed 6) touch each neighbour over 0.23-0.25 of their fracture samples,
+// under the bound, and were refused though placed right when the check took
+// one neighbour at a time (decision 0055); taken together they are joined.
+TEST(Solve, APieceMeetingSeveralNeighboursIsJoinedByThemTogether) {
+  for (const int s : {1, 6}) {
+    SCOPED_TRACE("seed " + std::to_string(s));
+    const auto c = CutSyntheticBone(Bone(), 5, 100 + s);
+    const auto r = Solve(MakeSolveInput(c, MakeIntact(Bone(), 200 + s), s));
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    ExpectRecovered(c, *r, 0.5, 2.0);
+    for (const FragmentSolveResult& f : r->fragments) {
+      EXPECT_TRUE(f.connected_to_base) << f.id;
+      EXPECT_GE(f.assembly_contact_fraction, SolveOptions{}.connection_contact_fraction) << f.id;
+    }
   }
 }
 
