@@ -13,7 +13,8 @@
 //   bench_solve --resolve CASE_DIR RESULT_DIR OUT_DIR [--no-validation] [--whole-base] [--fixed-thresholds]
 //               [--distal MM] [--threshold-scale K] [--refuse-ambiguous-template]
 //               [--template-ambiguity-ratio R] [--template-max-rotation DEG] [--fragment-ambiguity-ratio R]
-//               [--no-fibula] [--no-assembly-check] [--oracle]
+//               [--no-fibula] [--no-assembly-check] [--oracle] [--true-template] [--no-global]
+//               [--overlap-weight W]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
@@ -23,6 +24,9 @@
 // to a non-base true fragment that fragment's true pose as its initial pose:
 // what the staged test, the checks and the refinement make of the segmented
 // surface at the truth (a placement the search missed or a refusal there).
+// --true-template keeps the template at the phantom's true pose instead of
+// registering it on the base: with --oracle, the floor the contralateral
+// shape difference alone leaves.
 //
 // Third mode, the solver alone on a phantom case's TRUE fragment surfaces and
 // classes (no segmentation or classification error; docs/decisions/0012):
@@ -55,6 +59,7 @@
 #include "engine/io/truth_io.h"
 #include "engine/pipeline/reconstruct.h"
 #include "engine/solve/kd_tree.h"
+#include "engine/solve/mirror.h"
 #include "engine/solve/solve.h"
 #include "tests/unit/solve/synthetic_fracture.h"
 
@@ -76,6 +81,9 @@ struct ModeFlags {
   double fragment_ambiguity_ratio = -1.0;  // --fragment-ambiguity-ratio R (0 = no ambiguity refusal)
   bool fibula = true;                      // --no-fibula: the template fitted on the base alone (decision 0054)
   bool assembly_check = true;              // --no-assembly-check: floating fragments stay placed (decision 0054)
+  bool true_template = false;              // --true-template: the template kept at the phantom's true pose
+  bool global = true;                      // --no-global: no final global alignment
+  double overlap_weight = -1.0;            // --overlap-weight W: the global alignment's overlap penalty
 };
 
 void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
@@ -94,6 +102,8 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   if (flags.fragment_ambiguity_ratio >= 1.0) options.ambiguity_error_ratio = flags.fragment_ambiguity_ratio;
   options.template_fibula = flags.fibula;
   options.require_connected = flags.assembly_check;
+  options.global_alignment = flags.global;
+  if (flags.overlap_weight >= 0) options.overlap_weight = flags.overlap_weight;
 }
 
 // --resolve --oracle: the true pose of each segmented fragment that the
@@ -117,6 +127,32 @@ bool SetOraclePoses(const std::filesystem::path& case_dir, const std::filesystem
     if (it == state.fragments.end() || it->base || it->bone != segment::Bone::kTibia) continue;
     options.initial_poses[*f.predicted_id] = {.pose = true_pose.at(f.truth_id), .fix_pose = false};
   }
+  return true;
+}
+
+// --resolve --true-template: the template kept at the phantom's true pose
+// (truth.json's intact_to_fractured after the solver's own mirror), so that
+// what is left of the TRE is the contralateral shape difference, not the
+// template's registration on the base.
+bool SetTrueTemplatePose(const std::filesystem::path& case_dir, const pipeline::CaseState& state,
+                         pipeline::ReconstructOptions& options) {
+  const auto truth = io::ReadTruth(case_dir / "truth.json");
+  if (!truth.ok() || !state.intact_tibia) {
+    std::fprintf(stderr, "--true-template: %s\n",
+                 !truth.ok() ? truth.error().ToString().c_str() : "no intact tibia in the result directory");
+    return false;
+  }
+  Eigen::Matrix4d intact_to_template = Eigen::Matrix4d::Identity();
+  if (options.mirror_intact) {
+    intact_to_template = solve::MirrorMatrix(solve::SagittalPlaneThroughCentroid(*state.intact_tibia));
+  }
+  const auto pose = RigidTransform::FromMatrix4(truth->intact_to_fractured * intact_to_template.inverse());
+  if (!pose.ok()) {
+    std::fprintf(stderr, "--true-template: %s\n", pose.error().ToString().c_str());
+    return false;
+  }
+  options.template_pose = *pose;
+  options.fix_template_pose = true;
   return true;
 }
 
@@ -144,6 +180,7 @@ int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& 
     }
   }
   if (flags.oracle && !SetOraclePoses(case_dir, source, state, options)) return 1;
+  if (flags.true_template && !SetTrueTemplatePose(case_dir, state, options)) return 1;
   for (const Status& st :
        {pipeline::RunSolveStage(options, state, out), pipeline::RunAnalyzeStage(options, state, out)}) {
     if (!st.ok()) {
@@ -422,6 +459,12 @@ int main(int argc, char** argv) {
       const std::string a = argv[i];
       if (a == "--oracle")
         flags.oracle = true;
+      else if (a == "--true-template")
+        flags.true_template = true;
+      else if (a == "--no-global")
+        flags.global = false;
+      else if (a == "--overlap-weight" && i + 1 < argc)
+        flags.overlap_weight = std::atof(argv[++i]);
       else if (a == "--no-validation")
         flags.validation = false;
       else if (a == "--whole-base")

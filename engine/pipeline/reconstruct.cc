@@ -143,6 +143,8 @@ solve::SolveInput SolveInputOf(const ReconstructOptions& options, CaseState& sta
   input.intact = *state.intact_tibia;
   input.mirror_intact = options.mirror_intact;
   input.seed = options.seed;
+  input.template_pose = options.template_pose;
+  input.fix_template_pose = options.fix_template_pose;
   if (state.intact_fibula) {
     const CaseFragment* fibula = FracturedFibula(state);
     if (fibula != nullptr) {

@@ -61,6 +61,11 @@ struct ReconstructOptions {
     bool fix_pose = false;
   };
   std::map<std::string, InitialPose> initial_poses = {};
+  // Manual hook of the template: its pose (mirrored intact frame -> fractured
+  // frame, solve::SolveInput::template_pose), refined on the base unless
+  // fix_template_pose.
+  std::optional<RigidTransform> template_pose = {};
+  bool fix_template_pose = false;
   std::string engine_version;
 };
 

@@ -49,7 +49,8 @@ struct PlacementResult {
 // `template_active` marks the template's descriptor points that are free
 // (empty: all); `target` is the whole dense template and `occupied` (#target,
 // or null) its points already taken.
-// `given_poses` (manual initial poses) are tested before any hypothesis.
+// `given_poses` (manual initial poses) are tested before any hypothesis; one
+// that passes is placed without a descriptor search or an ambiguity check.
 Result<PlacementResult> PlaceFragment(const SurfaceModel& template_model, const std::vector<uint8_t>& template_active,
                                       const IcpTarget& target, const std::vector<uint8_t>* occupied,
                                       const SurfaceModel& fragment,

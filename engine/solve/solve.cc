@@ -480,6 +480,7 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   TemplateAlignmentOptions ta;
   ta.coarse = options.template_coarse;
   if (input.template_pose) ta.given_pose = input.template_pose->Inverse();
+  ta.keep_given_pose = input.fix_template_pose;
   ta.placement = po;
   ta.placement.staged.thresholds_mm = {options.template_stage_thresholds_gamma[0] * g,
                                        options.template_stage_thresholds_gamma[1] * g,

@@ -43,6 +43,9 @@ struct SolveInput {
   std::vector<FragmentInput> fragments;  // the others, any order (placed largest first)
   // Manual coarse pose of the template: mirrored intact frame → fractured frame.
   std::optional<RigidTransform> template_pose;
+  // With template_pose: keep it exactly instead of refining it on the base
+  // (a registration the user made; bench_solve --true-template).
+  bool fix_template_pose = false;
   // The fibulae, to pin the template's roll about the shaft (decision 0054):
   // the intact scan's fibula (intact frame, mirrored with the tibia) and the
   // fractured scan's (fractured frame). Either empty = the base alone.

@@ -239,9 +239,15 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
     }
     return f;
   };
-  Fit fit = refine(candidates[best]);
+  const bool keep_given = options.given_pose && options.keep_given_pose;
+  Fit fit;
+  if (keep_given) {
+    fit.pose = fit.whole.transform = *options.given_pose;
+  } else {
+    fit = refine(candidates[best]);
+  }
   size_t chosen_index = best;
-  if (distal_usable) {
+  if (distal_usable && !keep_given) {
     for (size_t i = 0; i < candidates.size(); ++i) {
       // Candidates beyond the prior are compared too: one that fits about as
       // well says the surface alone does not pin the pose (then the
@@ -262,7 +268,7 @@ Result<TemplateAlignment> AlignTemplateToBase(const SurfaceModel& template_model
     }
   }
   std::string chosen_method = candidates[chosen_index].method;
-  if (options.fibula_points != nullptr && options.template_fibula != nullptr) {
+  if (!keep_given && options.fibula_points != nullptr && options.template_fibula != nullptr) {
     const OrientedPoints& fit_set = distal_usable ? distal : base.samples;
     const IcpTarget& fibula_target = *options.template_fibula;
     const Axes template_axes = WeightedAxes(template_model.dense);

@@ -33,6 +33,9 @@ struct TemplateAlignmentOptions {
   // A manual coarse pose (base fragment frame → mirrored template frame); when
   // set it is the only coarse pose.
   std::optional<RigidTransform> given_pose;
+  // With given_pose: keep it exactly (a registration made elsewhere, or the
+  // truth in a benchmark) and only measure its residuals: no ICP, no fibula.
+  bool keep_given_pose = false;
   PlacementOptions placement;  // for the descriptor route and the staged checks
   IcpOptions refine;           // the final ICP on the base's outer surface
   // Residual statistics gate (mm): base points farther from the template do not count.

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <numbers>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -286,6 +287,37 @@ TEST(Solve, APieceMeetingSeveralNeighboursIsJoinedByThemTogether) {
       EXPECT_GE(f.assembly_contact_fraction, SolveOptions{}.connection_contact_fraction) << f.id;
     }
   }
+}
+
+// A manual initial pose is a person's answer to the ambiguity (decision
+// 0056): the pieces that the deformed template leaves ambiguous are placed
+// at the initial pose they are given, not refused again because the rival the
+// descriptor search finds still fits.
+TEST(Solve, AnInitialPoseThatFitsSettlesAnAmbiguousPiece) {
+  int given = 0;
+  for (int s = 1; s <= 2; ++s) {
+    SCOPED_TRACE("seed " + std::to_string(s));
+    const auto c = CutSyntheticBone(Bone(), 5, 100 + s);
+    SolveInput in = MakeSolveInput(c, MakeIntact(Bone(), 200 + s, 0.6, 0.3), s);
+    const auto first = Solve(in);
+    ASSERT_TRUE(first.ok()) << first.error().ToString();
+    std::vector<size_t> ambiguous;
+    for (size_t k = 0; k < c.pieces.size(); ++k) {
+      if (first->fragments[k].why_unplaced.rfind("ambiguous", 0) != 0) continue;
+      ambiguous.push_back(k);
+      in.fragments[k].initial_pose = c.pieces[k].truth;
+    }
+    given += static_cast<int>(ambiguous.size());
+    const auto second = Solve(in);
+    ASSERT_TRUE(second.ok()) << second.error().ToString();
+    for (const size_t k : ambiguous) {
+      const FragmentSolveResult& f = second->fragments[k];
+      ASSERT_EQ(f.status, FragmentStatus::kPlaced) << f.id << ": " << f.why_unplaced;
+      EXPECT_TRUE(f.from_initial_pose) << f.id;
+      EXPECT_LT(MeanTre(c.pieces[k].mesh, f.transform, c.pieces[k].truth), 2.0) << f.id;
+    }
+  }
+  EXPECT_GT(given, 0);  // the seeds do have ambiguous pieces
 }
 
 }  // namespace
