@@ -196,10 +196,12 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
       distance = 0.5 * (to_truth.Mean(region->surface.mesh) + to_predicted.Mean(c->fragments[f].fractured));
     }
     const bool scored = truth_mm3 >= min_mm3;
-    std::printf("  %-3s %8.0f mm3%s moved %5.1f mm %5.1f deg -> %-3s Dice %.3f  volume %+6.1f %% (mesh %+6.1f %%)  surface %.3f mm%s\n",
-                tf.id.c_str(), truth_mm3, tf.touching ? " touching" : "         ", tf.displacement_mm, tf.rotation_angle_deg,
-                region ? region->id.c_str() : "-",
-                dice, 100 * volume_error, 100 * mesh_volume_error, distance, scored ? "" : "  (below the scored size)");
+    std::printf(
+        "  %-3s %8.0f mm3%s moved %5.1f mm %5.1f deg -> %-3s Dice %.3f  volume %+6.1f %% (mesh %+6.1f %%)  "
+        "surface %.3f mm%s\n",
+        tf.id.c_str(), truth_mm3, tf.touching ? " touching" : "         ", tf.displacement_mm,
+        tf.rotation_angle_deg, region ? region->id.c_str() : "-", dice, 100 * volume_error,
+        100 * mesh_volume_error, distance, scored ? "" : "  (below the scored size)");
     if (!scored) continue;
     ++totals.fragments;
     totals.dice_sum += dice;

@@ -43,7 +43,8 @@ Result<PlacementResult> PlaceFragment(const SurfaceModel& template_model, const 
     StagedTestOptions trusted = options.staged;
     trusted.ambiguity_distance_mm = 0.0;
     trusted.symmetry_probe = false;
-    given = TestHypothesesInOrder(given_poses, fragment.samples, target, occupied, trusted, progress.Sub(0.0, 0.1));
+    given = TestHypothesesInOrder(given_poses, fragment.samples, target, occupied, trusted,
+                                  progress.Sub(0.0, 0.1));
     out.testing_s = Seconds(t0);
     if (given.placed) {
       TakeSearch(given, out);
@@ -87,8 +88,10 @@ Result<PlacementResult> PlaceFragment(const SurfaceModel& template_model, const 
   // Counts over every pose tested, the failed given ones first.
   out.tested += given.tested;
   out.rejected_by_validation += given.rejected_by_validation;
-  for (size_t s = 0; s < out.rejected_at_stage.size(); ++s) out.rejected_at_stage[s] += given.rejected_at_stage[s];
-  for (size_t c = 0; c < out.rejected_by_check.size(); ++c) out.rejected_by_check[c] += given.rejected_by_check[c];
+  for (size_t s = 0; s < out.rejected_at_stage.size(); ++s)
+    out.rejected_at_stage[s] += given.rejected_at_stage[s];
+  for (size_t c = 0; c < out.rejected_by_check.size(); ++c)
+    out.rejected_by_check[c] += given.rejected_by_check[c];
   if (search.placed) {
     out.winner += static_cast<int>(given_poses.size());  // an index among all tested poses
   } else if (poses.empty()) {
