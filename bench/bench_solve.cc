@@ -14,7 +14,7 @@
 //               [--distal MM] [--threshold-scale K] [--refuse-ambiguous-template]
 //               [--template-ambiguity-ratio R] [--template-max-rotation DEG] [--fragment-ambiguity-ratio R]
 //               [--no-fibula] [--no-assembly-check] [--oracle] [--true-template] [--no-global]
-//               [--overlap-weight W]
+//               [--overlap-weight W] [--overlap-tolerance G]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
@@ -84,6 +84,7 @@ struct ModeFlags {
   bool true_template = false;              // --true-template: the template kept at the phantom's true pose
   bool global = true;                      // --no-global: no final global alignment
   double overlap_weight = -1.0;            // --overlap-weight W: the global alignment's overlap penalty
+  double overlap_tolerance = -1.0;         // --overlap-tolerance G: its contact depth, in γ
 };
 
 void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
@@ -104,6 +105,7 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   options.require_connected = flags.assembly_check;
   options.global_alignment = flags.global;
   if (flags.overlap_weight >= 0) options.overlap_weight = flags.overlap_weight;
+  if (flags.overlap_tolerance >= 0) options.overlap_tolerance_gamma = flags.overlap_tolerance;
 }
 
 // --resolve --oracle: the true pose of each segmented fragment that the
@@ -465,6 +467,8 @@ int main(int argc, char** argv) {
         flags.global = false;
       else if (a == "--overlap-weight" && i + 1 < argc)
         flags.overlap_weight = std::atof(argv[++i]);
+      else if (a == "--overlap-tolerance" && i + 1 < argc)
+        flags.overlap_tolerance = std::atof(argv[++i]);
       else if (a == "--no-validation")
         flags.validation = false;
       else if (a == "--whole-base")

@@ -218,7 +218,7 @@ Status Finish(const Prepared& p, const SolveInput& input, const SolveOptions& op
   const GlobalAlignmentOptions go{.max_iterations = options.global_alignment ? options.global_iterations : 0,
                                   .max_correspondence_distance_mm = options.global_distance_gamma * g,
                                   .overlap_weight = options.overlap_weight,
-                                  .overlap_tolerance_mm = 0.25 * g,
+                                  .overlap_tolerance_mm = options.overlap_tolerance_gamma * g,
                                   .overlap_search_mm = 2.0 * g,
                                   .overlap_lateral_mm = 0.75 * g};
   GlobalAlignmentOptions before_opts = go;
@@ -229,11 +229,26 @@ Status Finish(const Prepared& p, const SolveInput& input, const SolveOptions& op
     FRACRECON_ASSIGN_OR_RETURN(const GlobalAlignmentResult ga, GlobalAlignment(full, gf, go, progress));
     result.global.ran = true;
     result.global.iterations = ga.iterations;
-    result.global.stop_reason = ga.stop_reason;
-    result.global.error_mm = ga.global_error_mm;
     result.global.penetrating_points_before = ga.penetrating_points_before;
-    result.global.penetrating_points_after = ga.penetrating_points_after;
-    for (size_t m = 1; m < members.size(); ++m) poses[static_cast<size_t>(members[m])] = ga.poses[m];
+    // Its Jacobi steps move touching pieces at once; where that left both the
+    // template error and the overlap worse than it found them (exact-mirror
+    // mir-s4 of bench/solve_cases: error 0.179 -> 0.191 mm, penetrating samples
+    // 22 -> 70, a piece 0.60 -> 2.17 mm TRE), it made nothing better and the
+    // poses it started from stay (decision 0056).
+    if (ga.global_error_mm > before.global_error_mm && ga.penetrating_points_after > ga.penetrating_points_before) {
+      char why[200];
+      std::snprintf(why, sizeof why, "%s; not kept: template error %.3f -> %.3f mm and penetrating samples %d -> %d",
+                    ga.stop_reason.c_str(), before.global_error_mm, ga.global_error_mm, ga.penetrating_points_before,
+                    ga.penetrating_points_after);
+      result.global.stop_reason = why;
+      result.global.error_mm = before.global_error_mm;
+      result.global.penetrating_points_after = ga.penetrating_points_before;
+    } else {
+      result.global.stop_reason = ga.stop_reason;
+      result.global.error_mm = ga.global_error_mm;
+      result.global.penetrating_points_after = ga.penetrating_points_after;
+      for (size_t m = 1; m < members.size(); ++m) poses[static_cast<size_t>(members[m])] = ga.poses[m];
+    }
   } else {
     result.global.stop_reason = "not_run";
     result.global.error_mm = before.global_error_mm;

@@ -29,7 +29,9 @@ struct FragmentInput {
   // matched to the template. Empty = every face is outer. #F entries otherwise.
   std::vector<uint8_t> outer_faces;
   // Manual hooks. initial_pose: a reduced pose (fractured → reduced) tried
-  // before any descriptor hypothesis. fix_pose: place at initial_pose as is
+  // before any descriptor hypothesis; when it passes the staged test and the
+  // pose validation it is placed, with no search and no ambiguity refusal
+  // (decision 0056). fix_pose: place at initial_pose as is
   // (no search, not moved by global alignment); requires initial_pose.
   std::optional<RigidTransform> initial_pose;
   bool fix_pose = false;
@@ -151,6 +153,12 @@ struct SolveOptions {
   int global_iterations = 30;
   double global_distance_gamma = 2.0;
   double overlap_weight = 1.0;
+  // Penetration shallower than this (×γ) is contact, not overlap, for the
+  // global alignment's penalty: the pose validation's contact_tolerance_gamma.
+  // Two segmented surfaces that touch at the truth interpenetrate by about
+  // their two surface errors (a few tenths of a mm each); at 0.25γ the
+  // penalty pushed exact-mirror pieces off their true poses (decision 0056).
+  double overlap_tolerance_gamma = 1.0;
   // Matched points: outer samples within this of the template after reduction.
   double matched_distance_gamma = 2.0;
   // Pose validation of every pose that passes the staged test (see
