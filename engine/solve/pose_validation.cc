@@ -94,11 +94,14 @@ std::vector<uint8_t> ContactFlags(const RigidTransform& pose, const OrientedPoin
   return touching;
 }
 
+double FlagShare(const std::vector<uint8_t>& flags) {
+  if (flags.empty()) return 0.0;
+  return static_cast<double>(std::count(flags.begin(), flags.end(), uint8_t{1})) / static_cast<double>(flags.size());
+}
+
 double ContactFraction(const RigidTransform& pose, const OrientedPoints& fracture,
                        const std::vector<SolidNeighbour>& neighbours, double distance_mm) {
-  if (fracture.size() == 0) return 0.0;
-  const std::vector<uint8_t> touching = ContactFlags(pose, fracture, neighbours, distance_mm);
-  return static_cast<double>(std::count(touching.begin(), touching.end(), uint8_t{1})) / fracture.size();
+  return FlagShare(ContactFlags(pose, fracture, neighbours, distance_mm));
 }
 
 PoseValidation ValidatePose(const RigidTransform& pose, const PoseValidationInput& input,

@@ -76,6 +76,8 @@ struct PoseValidation {
 // neighbour's surface lies within distance_mm, else 0.
 std::vector<uint8_t> ContactFlags(const RigidTransform& pose, const OrientedPoints& fracture,
                                   const std::vector<SolidNeighbour>& neighbours, double distance_mm);
+// The share of set flags (0 for none): ContactFlags as a fraction.
+double FlagShare(const std::vector<uint8_t>& flags);
 // The share of those points (PoseValidation::contact_fraction).
 double ContactFraction(const RigidTransform& pose, const OrientedPoints& fracture,
                        const std::vector<SolidNeighbour>& neighbours, double distance_mm);

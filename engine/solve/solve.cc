@@ -381,11 +381,6 @@ std::vector<int> CheckAssembly(const Prepared& p, const SolveInput& input, const
             ContactFlagsOn(piece(nodes[a]), pose(nodes[a]), piece(nodes[b]), pose(nodes[b]), distance);
     }
   }
-  const auto share = [](const std::vector<uint8_t>& flags) {
-    return flags.empty()
-               ? 0.0
-               : static_cast<double>(std::count(flags.begin(), flags.end(), uint8_t{1})) / flags.size();
-  };
   std::vector<uint8_t> joined(n, 0);
   joined[0] = 1;
   for (size_t a = 1; a < n; ++a) {
@@ -400,9 +395,9 @@ std::vector<int> CheckAssembly(const Prepared& p, const SolveInput& input, const
     for (size_t b = 0; b < n; ++b) {
       if (b == a || !joined[b]) continue;
       for (size_t i = 0; i < any.size(); ++i) any[i] |= touch[a][b][i];
-      reverse = std::max(reverse, share(touch[b][a]));
+      reverse = std::max(reverse, FlagShare(touch[b][a]));
     }
-    return std::max(share(any), reverse);
+    return std::max(FlagShare(any), reverse);
   };
   for (bool grew = n > 1; grew;) {
     grew = false;
