@@ -43,8 +43,8 @@ struct ReportInput {
 // The report's inputs from what Analyze used and produced: meshes and
 // classes, template, why-unplaced reasons, template residual, and warnings
 // (unplaced fragments and why, bones outside the puzzle, unclassified
-// fragments, a template that failed its staged test, global alignment that
-// did not run). Points into `input` and `result`, which must outlive it.
+// fragments, a template that failed its staged test or whose pose is
+// ambiguous, global alignment that did not run). Points into `input` and `result`, which must outlive it.
 ReportInput MakeReportInput(const AnalyzeInput& input, const io::ReconstructionResult& result,
                             std::string title = "fracrecon reconstruction");
 

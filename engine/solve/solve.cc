@@ -147,6 +147,9 @@ Result<Prepared> Prepare(const SolveInput& input, const SolveOptions& options, b
     FRACRECON_RETURN_IF_ERROR(ValidateFragment(input.fragments[k], "fragment " + std::to_string(k)));
   }
   if (input.intact.TriangleCount() == 0) return MakeError(ErrorCode::kInvalidArgument, "solve: intact mesh is empty");
+  if (input.fix_template_pose && !input.template_pose) {
+    return MakeError(ErrorCode::kInvalidArgument, "solve: fix_template_pose needs template_pose");
+  }
   Prepared p;
   auto t0 = Clock::now();
   if (input.mirror_intact) {

@@ -46,7 +46,8 @@ struct SolveInput {
   // Manual coarse pose of the template: mirrored intact frame → fractured frame.
   std::optional<RigidTransform> template_pose;
   // With template_pose: keep it exactly instead of refining it on the base
-  // (a registration the user made; bench_solve --true-template).
+  // (a registration the user made; bench_solve --true-template). Without
+  // template_pose, Solve refuses the input (kInvalidArgument).
   bool fix_template_pose = false;
   // The fibulae, to pin the template's roll about the shaft (decision 0054):
   // the intact scan's fibula (intact frame, mirrored with the tibia) and the

@@ -160,6 +160,19 @@ TEST(Report, TemplateAddsARowOfPictures) {
   EXPECT_EQ(Count(*html, "src=\"data:image/png;base64,"), 15);
 }
 
+TEST(Report, WarnsOfAnAmbiguousTemplatePose) {
+  Fixture fx;
+  auto plain = FormatReportHtml(fx.report);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain->find("template pose on the base fragment is ambiguous"), std::string::npos);
+  fx.c->solve.template_result.ambiguity_note = "a descriptors pose 35.7 mm away fits the distal base about as well";
+  fx.report = MakeReportInput(fx.c->input, fx.result, "ambiguous template");
+  auto html = FormatReportHtml(fx.report);
+  ASSERT_TRUE(html.ok()) << html.error().ToString();
+  EXPECT_NE(html->find("template pose on the base fragment is ambiguous (a descriptors pose 35.7 mm away"),
+            std::string::npos);
+}
+
 TEST(Report, IsDeterministic) {
   Fixture fx;
   auto a = FormatReportHtml(fx.report);

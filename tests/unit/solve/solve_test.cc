@@ -154,6 +154,9 @@ TEST(Solve, RejectsMalformedInput) {
   in = MakeSolveInput(c, MakeIntact(Bone(), 8), 1);
   in.fragments[1].fix_pose = true;  // without a pose
   EXPECT_EQ(Solve(in).error().code, ErrorCode::kInvalidArgument);
+  in = MakeSolveInput(c, MakeIntact(Bone(), 8), 1);
+  in.fix_template_pose = true;  // without a template pose
+  EXPECT_EQ(Solve(in).error().code, ErrorCode::kInvalidArgument);
   in = MakeSolveInput(c, Mesh{}, 1);
   EXPECT_FALSE(Solve(in).ok());
 }
