@@ -165,7 +165,8 @@ TEST(Report, WarnsOfAnAmbiguousTemplatePose) {
   auto plain = FormatReportHtml(fx.report);
   ASSERT_TRUE(plain.ok());
   EXPECT_EQ(plain->find("template pose on the base fragment is ambiguous"), std::string::npos);
-  fx.c->solve.template_result.ambiguity_note = "a descriptors pose 35.7 mm away fits the distal base about as well";
+  fx.c->solve.template_result.ambiguity_note =
+      "a descriptors pose 35.7 mm away fits the distal base about as well";
   fx.report = MakeReportInput(fx.c->input, fx.result, "ambiguous template");
   auto html = FormatReportHtml(fx.report);
   ASSERT_TRUE(html.ok()) << html.error().ToString();
