@@ -11,10 +11,10 @@
 // Second mode, the solver alone on a reconstructed phantom case's segmented
 // and classified surfaces (no segmentation re-run):
 //   bench_solve --resolve CASE_DIR RESULT_DIR OUT_DIR [--no-validation] [--whole-base] [--fixed-thresholds]
-//               [--distal MM] [--threshold-scale K] [--refuse-ambiguous-template]
+//               [--distal MM] [--threshold-scale K] [--refuse-ambiguous-template | --keep-ambiguous-template]
 //               [--template-ambiguity-ratio R] [--template-max-rotation DEG] [--fragment-ambiguity-ratio R]
 //               [--no-fibula] [--no-assembly-check] [--oracle] [--true-template] [--no-global]
-//               [--overlap-weight W] [--overlap-tolerance G]
+//               [--overlap-weight W] [--overlap-tolerance G] [--ambiguity-batches N] [--seed S]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
@@ -26,7 +26,10 @@
 // surface at the truth (a placement the search missed or a refusal there).
 // --true-template keeps the template at the phantom's true pose instead of
 // registering it on the base: with --oracle, the floor the contralateral
-// shape difference alone leaves.
+// shape difference alone leaves. --ambiguity-batches N sets how many batches
+// of hypotheses after the winner's are searched for a rival
+// (SolveOptions::ambiguity_extra_batches); --seed S the solver's seed (bench/run
+// passes each case's seed to reconstruct, bench/solve_cases the default 1).
 //
 // Third mode, the solver alone on a phantom case's TRUE fragment surfaces and
 // classes (no segmentation or classification error; docs/decisions/0012):
@@ -51,6 +54,7 @@
 #include <filesystem>
 #include <map>
 #include <numbers>
+#include <optional>
 #include <string>
 
 #include "engine/evaluate/evaluate.h"
@@ -75,10 +79,14 @@ struct ModeFlags {
   bool keep_bias = false;
   double distal_mm = -1.0;        // --distal MM (default: SolveOptions')
   double threshold_scale = -1.0;  // --threshold-scale K
-  bool refuse_ambiguous = false;  // --refuse-ambiguous-template
+  std::optional<bool>
+      refuse_ambiguous;  // --refuse-ambiguous-template / --keep-ambiguous-template (default: the solver's)
   double ambiguity_ratio = -1.0;  // --template-ambiguity-ratio R
   double template_max_rotation = -1.0;  // --template-max-rotation DEG (0 = no patient-frame prior)
   double fragment_ambiguity_ratio = -1.0;  // --fragment-ambiguity-ratio R (0 = no ambiguity refusal)
+  std::optional<int>
+      ambiguity_batches;  // --ambiguity-batches N (SolveOptions::ambiguity_extra_batches; -1 all)
+  uint64_t seed = 1;      // --seed S (ReconstructOptions::seed; bench/run passes the case's)
   bool fibula = true;                      // --no-fibula: the template fitted on the base alone (decision 0054)
   bool assembly_check = true;              // --no-assembly-check: floating fragments stay placed (decision 0054)
   bool true_template = false;              // --true-template: the template kept at the phantom's true pose
@@ -96,11 +104,12 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   if (flags.threshold_scale >= 0) options.residual_threshold_scale = flags.threshold_scale;
   if (flags.whole_base) options.template_distal_length_mm = 0.0;
   if (flags.fixed_thresholds) options.residual_threshold_scale = 0.0;
-  options.refuse_on_ambiguous_template = flags.refuse_ambiguous;
+  if (flags.refuse_ambiguous) options.refuse_on_ambiguous_template = *flags.refuse_ambiguous;
   if (flags.ambiguity_ratio >= 1.0) options.template_ambiguity_ratio = flags.ambiguity_ratio;
   if (flags.template_max_rotation >= 0) options.template_max_rotation_deg = flags.template_max_rotation;
   if (flags.fragment_ambiguity_ratio == 0) options.ambiguity_distance_gamma = 0.0;
   if (flags.fragment_ambiguity_ratio >= 1.0) options.ambiguity_error_ratio = flags.fragment_ambiguity_ratio;
+  if (flags.ambiguity_batches) options.ambiguity_extra_batches = *flags.ambiguity_batches;
   options.template_fibula = flags.fibula;
   options.require_connected = flags.assembly_check;
   options.global_alignment = flags.global;
@@ -173,6 +182,7 @@ int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& 
   pipeline::CaseState state;
   pipeline::ReconstructOptions options;
   options.engine_version = "bench_solve";
+  options.seed = flags.seed;
   ApplyFlags(flags, options.solve);
   for (const Status& st :
        {pipeline::LoadSegmentArtifacts(out, state), pipeline::LoadClassifyArtifacts(out, state)}) {
@@ -483,6 +493,8 @@ int main(int argc, char** argv) {
         flags.threshold_scale = std::atof(argv[++i]);
       else if (a == "--refuse-ambiguous-template")
         flags.refuse_ambiguous = true;
+      else if (a == "--keep-ambiguous-template")
+        flags.refuse_ambiguous = false;
       else if (a == "--template-ambiguity-ratio" && i + 1 < argc)
         flags.ambiguity_ratio = std::atof(argv[++i]);
       else if (a == "--template-max-rotation" && i + 1 < argc)
@@ -491,6 +503,10 @@ int main(int argc, char** argv) {
         flags.fragment_ambiguity_ratio = std::atof(argv[++i]);
       else if (a == "--no-fibula")
         flags.fibula = false;
+      else if (a == "--seed" && i + 1 < argc && resolve)
+        flags.seed = std::strtoull(argv[++i], nullptr, 10);
+      else if (a == "--ambiguity-batches" && i + 1 < argc)
+        flags.ambiguity_batches = std::atoi(argv[++i]);
       else if (a == "--no-assembly-check")
         flags.assembly_check = false;
       else {

@@ -175,15 +175,16 @@ ReportInput MakeReportInput(const AnalyzeInput& input, const io::ReconstructionR
                            Num(t.residual_mean_mm, 2) +
                            " mm on the base fragment): every placement rests on it");
     }
-    // The solver reports an ambiguous template pose without refusing the
-    // placements (SolveOptions::refuse_on_ambiguous_template is off); a reader
-    // of the page must still learn that every pose rests on an uncertain frame.
-    // On bench/solve_cases it fired exactly on the 3 of 26 cases whose template
-    // was 59-178 degrees off, two of them a base merged with a displaced piece.
+    // An ambiguous template pose: by default the solver then leaves every
+    // fragment unplaced (SolveOptions::refuse_on_ambiguous_template), and the
+    // page says why once, here, and what to check; when a caller keeps the
+    // placements, every pose rests on an uncertain frame. On bench/solve_cases
+    // it fired exactly on the 3 of 26 cases whose template was 59-178 degrees
+    // off, two of them a base merged with a displaced piece (decision 0057).
     if (!t.ambiguity_note.empty()) {
       r.warnings.push_back("the template pose on the base fragment is ambiguous (" + t.ambiguity_note +
-                           "): every placement rests on it; the base may hold a displaced fragment the "
-                           "segmentation did not split, so check the base in the pictures");
+                           "): no fragment placed on it can be trusted; the base may hold a displaced "
+                           "fragment the segmentation did not split, so check the base in the pictures");
     }
     const bool any_placed =
         std::any_of(input.solve->fragments.begin(), input.solve->fragments.end(),

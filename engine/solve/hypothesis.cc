@@ -252,10 +252,23 @@ HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
         search.outcome = outcomes[static_cast<size_t>(pick - b0)];
         if (options.ambiguity_distance_mm > 0) {
           CheckRivals(outcomes, fragment_samples, options, search);
-          const int extra_end = std::min(n, b1 + std::max(0, options.ambiguity_extra_batches) * batch);
+          const int extra_end = options.ambiguity_extra_batches < 0
+                                    ? n
+                                    : std::min(n, b1 + options.ambiguity_extra_batches * batch);
           if (!search.ambiguous && b1 < extra_end) {
-            CheckRivals(TestBatch(poses, b1, extra_end, fragment_samples, target, occupied, options),
-                        fragment_samples, options, search);
+            // A hypothesis that starts within the ambiguity distance of the
+            // winner is in its basin: ICP brings it back there, not to a
+            // rival, so it is not tested (descriptor hypotheses crowd around
+            // the right pose; with every hypothesis searched, decision 0057).
+            std::vector<RigidTransform> far;
+            for (int i = b1; i < extra_end; ++i) {
+              if (MeanPoseDistance(fragment_samples, poses[static_cast<size_t>(i)], search.outcome.pose) >=
+                  options.ambiguity_distance_mm)
+                far.push_back(poses[static_cast<size_t>(i)]);
+            }
+            CheckRivals(
+                TestBatch(far, 0, static_cast<int>(far.size()), fragment_samples, target, occupied, options),
+                fragment_samples, options, search);
           }
           if (!search.ambiguous && options.symmetry_probe) {
             // The spin, and steps both ways along the fit's weakest mode

@@ -72,11 +72,13 @@ struct StagedTestOptions {
   // fragment's samples between the two poses), fits almost as well (its final
   // error <= ambiguity_error_ratio x the winner's), the fragment is left
   // unplaced as ambiguous. Rivals are looked for among the passing poses of the
-  // winner's batch and of ambiguity_extra_batches batches after it.
-  // ambiguity_distance_mm <= 0 disables the check. ratio [1, inf), batches [0, inf)
+  // winner's batch and of ambiguity_extra_batches batches after it; negative =
+  // every hypothesis after it (decision 0057: a rival ranked past the 80th
+  // hypothesis was missed and the piece placed 26.9 mm wrong).
+  // ambiguity_distance_mm <= 0 disables the check. ratio [1, inf), batches any
   double ambiguity_distance_mm = 0.0;
   double ambiguity_error_ratio = 1.25;
-  int ambiguity_extra_batches = 1;
+  int ambiguity_extra_batches = -1;
   // Symmetry probe (with the ambiguity check on): the winner spun 180° about
   // the mean normal of its outer samples, through their centroid, is tested
   // too and counts as a rival when it passes — the spin that maps a patch of

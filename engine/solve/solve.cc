@@ -606,7 +606,10 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       r.why_unplaced = f.why;
       return false;
     }
-    if (options.refuse_on_ambiguous_template && !tr.ambiguity_note.empty() && !in.fix_pose) {
+    // Only a template that stays ambiguous with the fibula pinning its roll is
+    // refused: without the fibula the distal-base test also flags right
+    // templates (decision 0057), so there it is a warning only.
+    if (options.refuse_on_ambiguous_template && !tr.ambiguity_note.empty() && tr.fibula_fit && !in.fix_pose) {
       r.why_unplaced = "template pose ambiguous: " + tr.ambiguity_note;
       return false;
     }

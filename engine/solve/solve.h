@@ -98,7 +98,9 @@ struct SolveOptions {
   // check's second search) is placed only at one of the poses that made it
   // ambiguous; a third pose winning leaves it unplaced.
   bool retry_within_ambiguous_poses = true;
-  int ambiguity_extra_batches = 1;
+  // Batches after the winner's searched for a rival; negative = all the
+  // remaining hypotheses (StagedTestOptions::ambiguity_extra_batches).
+  int ambiguity_extra_batches = -1;
   // Template alignment: a contralateral bone is not the patient's own, so its
   // staged thresholds are looser (see docs/decisions/0010-solve-template.md).
   TemplateCoarse template_coarse = TemplateCoarse::kAuto;
@@ -139,10 +141,14 @@ struct SolveOptions {
   double residual_threshold_scale = 3.0;
   double max_threshold_scale = 2.0;
   // true: every fragment is left unplaced ("template pose ambiguous") when the
-  // template's pose is ambiguous; false: reported only (TemplateSolveResult::
-  // ambiguity_note). Off by default: on the parametric phantom it also refuses
-  // correct placements (docs/decisions/0012).
-  bool refuse_on_ambiguous_template = false;
+  // template's pose is ambiguous although the fibula took part in the fit
+  // (TemplateSolveResult::fibula_fit); false, or without the fibula: reported
+  // only (TemplateSolveResult::ambiguity_note, a warning in the report). On
+  // since decision 0057: bench/run --quick's seed-3 case placed a piece 61 mm
+  // wrong on a template flipped 178 degrees that the fibula fit still found
+  // ambiguous. Without the fibula the distal-base test also flags right
+  // templates (0012; den-s7 at solver seed 3), so it does not refuse there.
+  bool refuse_on_ambiguous_template = true;
   // Occupied regions.
   double occupancy_radius_gamma = 2.0;    // 2γ (the paper): template descriptors this near are not matched
   // Template points this near a placed fragment are "claimed": ICP ignores

@@ -233,6 +233,36 @@ TEST(PoseValidation, SymmetryProbeRefusesASpunWinnerNothingElseCanTellApart) {
   EXPECT_NE(s.why.find("spun 180"), std::string::npos) << s.why;
 }
 
+TEST(PoseValidation, ARivalRankedFarDownTheListStillRefusesTheWinner) {
+  // The spun pose wins the first batch; the true pose, as good a fit, comes
+  // after 40 hypotheses that fail (decision 0057: on a phantom case the rival
+  // was past the 80th). One extra batch does not reach it and the spun pose
+  // is placed wrong; searching every hypothesis refuses it as ambiguous.
+  const auto u = MakeSetup();
+  PoseValidationInput alone = u->validation;
+  alone.neighbours.clear();
+  StagedTestOptions checked = u->staged;
+  checked.validation = &alone;
+  checked.ambiguity_distance_mm = 3 * u->gamma;
+  checked.symmetry_probe = false;
+  checked.batch_size = 16;
+  std::vector<RigidTransform> poses = {SpunAboutMeanNormal(u->outer_samples, RigidTransform::Identity())};
+  for (int i = 0; i < 40; ++i) {
+    poses.push_back(
+        RigidTransform::FromAxisAngle(Eigen::Vector3d::UnitZ(), 0.1 * i, Eigen::Vector3d(300, 0, 0)));
+  }
+  poses.push_back(RigidTransform::Identity());
+  checked.ambiguity_extra_batches = 1;
+  const HypothesisSearch near = TestHypothesesInOrder(poses, u->outer_samples, u->target, nullptr, checked);
+  ASSERT_TRUE(near.placed) << near.why;
+  EXPECT_GT(AngleBetween(near.outcome.pose, RigidTransform::Identity()) * kDeg, 150.0);
+  checked.ambiguity_extra_batches = -1;
+  const HypothesisSearch all = TestHypothesesInOrder(poses, u->outer_samples, u->target, nullptr, checked);
+  EXPECT_FALSE(all.placed);
+  EXPECT_TRUE(all.ambiguous) << all.why;
+  EXPECT_LT(MeanPoseDistance(u->outer_samples, all.rival_pose, RigidTransform::Identity()), u->gamma);
+}
+
 TEST(PoseValidation, WeakestSlideIsLargeOnACylinderAndSmallOnABumpyBone) {
   const Mesh bone = testing::MakeSyntheticBone(4);
   const OrientedPoints all = MeshOrientedPoints(bone, 2.0);
