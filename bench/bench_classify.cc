@@ -103,7 +103,7 @@ int main(int argc, char** argv) {
   bool segmented = false, features = false, intact_from_segmentation = false;
   app.add_option("--seeds", seeds, "number of phantom cases")->check(CLI::Range(1, 100));
   app.add_option("--first-seed", first_seed, "first seed");
-  app.add_option("--fragments", fragments, "tibial fragments per case")->check(CLI::Range(3, 12));
+  app.add_option("--fragments", fragments, "tibial fragments per case")->check(CLI::Range(3, 15));
   app.add_option("--hu-offset", hu_offset, "HU offset of both scans (scanner difference)");
   app.add_option("--noise-scale", noise_scale, "noise sigma multiplier")->check(CLI::Range(0.0, 8.0));
   std::string size = "small";

@@ -154,7 +154,7 @@ int main(int argc, char** argv) {
   app.add_option("--clients", clients, "concurrent GetJob clients")->check(CLI::Range(1, 1000));
   app.add_option("--seconds", seconds, "length of the GetJob load")->check(CLI::Range(0.5, 3600.0));
   app.add_option("--jobs", jobs, "small phantom jobs run back to back")->check(CLI::Range(1, 100));
-  app.add_option("--fragments", fragments, "tibial fragments per phantom")->check(CLI::Range(3, 12));
+  app.add_option("--fragments", fragments, "tibial fragments per phantom")->check(CLI::Range(3, 15));
   app.add_option("--max-jobs", max_jobs, "concurrent job slots")->check(CLI::Range(1, 64));
   app.add_option("--data-dir", data_dir, "scratch data directory (emptied first)");
   app.add_flag("--no-auth", no_auth, "no bearer tokens (default: every call carries one)");

@@ -32,6 +32,7 @@ struct PhantomArgs {
   double noise_hu = 25.0;
   double psf_mm = 0.6;
   double hu_offset = 0.0;
+  int slices = 0;
 };
 
 }  // namespace
@@ -41,9 +42,9 @@ void AddPhantomCommand(CLI::App& app, CommandContext& context) {
   auto* cmd = app.add_subcommand("phantom", "generate a synthetic pilon-fracture case with ground truth");
   cmd->add_option("--out", args->out, "case directory to write")->required();
   cmd->add_option("--seed", args->seed, "random seed (same seed, same case)")->required();
-  cmd->add_option("--fragments", args->fragments, "tibial fragments including the base (3..12)")
+  cmd->add_option("--fragments", args->fragments, "tibial fragments including the base (3..15)")
       ->capture_default_str()
-      ->check(CLI::Range(3, 12));
+      ->check(CLI::Range(3, phantom::kMaxPhantomFragments));
   cmd->add_option("--missing", args->missing, "smallest fragments left out of the fractured CT (0..K-2)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
@@ -77,6 +78,11 @@ void AddPhantomCommand(CLI::App& app, CommandContext& context) {
   cmd->add_option("--hu-offset", args->hu_offset, "scanner calibration offset added to every voxel, HU")
       ->capture_default_str()
       ->check(CLI::Range(-500.0, 500.0));
+  cmd->add_option(
+         "--slices", args->slices,
+         "fractured CT slice count (16..1000; default: the size's); the slice spacing is scaled so the "
+         "scan covers the same length of the leg")
+      ->check(CLI::Range(16, 1000));
   cmd->callback([args, &context] {
     phantom::PhantomOptions options;
     options.seed = args->seed;
@@ -92,6 +98,7 @@ void AddPhantomCommand(CLI::App& app, CommandContext& context) {
     options.appearance.noise_sigma_hu = args->noise_hu;
     options.appearance.psf_sigma_mm = args->psf_mm;
     options.appearance.hu_offset_hu = args->hu_offset;
+    options.fractured_slices = args->slices;
     auto generated = phantom::GeneratePhantom(options);
     if (!generated.ok()) {
       std::cerr << "fracrecon phantom: " << generated.error().ToString() << "\n";

@@ -41,9 +41,10 @@ float FragmentField(const Leg& leg, const Fragment& f, const Eigen::Vector3d& p)
 }
 
 Result<FracturePartition> PartitionTibia(const Leg& leg, const FractureOptions& o, const Progress& progress) {
-  if (o.fragments < 3 || o.fragments > 12) {
-    return MakeError(ErrorCode::kInvalidArgument,
-                     "fragments must be in 3..12, got " + std::to_string(o.fragments));
+  if (o.fragments < 3 || o.fragments > kMaxPhantomFragments) {
+    return MakeError(ErrorCode::kInvalidArgument, "fragments must be in 3.." +
+                                                      std::to_string(kMaxPhantomFragments) + ", got " +
+                                                      std::to_string(o.fragments));
   }
   if (!(o.roughness_mm >= 0.0 && o.roughness_mm <= 3.0)) {
     return MakeError(ErrorCode::kInvalidArgument, "roughness must be in [0, 3] mm");
@@ -148,7 +149,7 @@ Result<FracturePartition> PartitionTibia(const Leg& leg, const FractureOptions& 
 
     tbb::parallel_for(tbb::blocked_range<size_t>(0, band.size(), 4096),
                       [&](const tbb::blocked_range<size_t>& r) {
-                        std::array<double, 13> d{};
+                        std::array<double, kMaxPhantomFragments> d{};  // labels 0..cells
                         for (size_t b = r.begin(); b != r.end(); ++b) {
                           const Eigen::Vector3d q = warped[b].cast<double>();
                           double dmin = std::numeric_limits<double>::infinity();
@@ -223,7 +224,7 @@ Result<FracturePartition> PartitionTibia(const Leg& leg, const FractureOptions& 
         const int l = lab.first[root];
         return (l == 0 && anchored_base) ? touches_top[root] != 0 : largest[l] == root;
       };
-      std::vector<std::array<int32_t, 13>> votes;  // per island root, face counts per label
+      std::vector<std::array<int32_t, kMaxPhantomFragments>> votes;  // per island root, face counts per label
       std::vector<int32_t> island_of(static_cast<size_t>(distal), -1);
       std::vector<int32_t> roots;
       for (int64_t v = 0; v < distal; ++v) {
@@ -243,20 +244,19 @@ Result<FracturePartition> PartitionTibia(const Leg& leg, const FractureOptions& 
           if (u >= 0 && inside(u) && lab.first[u] != lab.first[v]) ++votes[island_of[root]][lab.first[u]];
         }
       }
+      std::vector<int> decision(roots.size(), -1);  // per island, the label it joins
       for (size_t s = 0; s < roots.size(); ++s) {
         const auto& vote = votes[s];
         const int best =
             static_cast<int>(std::max_element(vote.begin(), vote.begin() + cells + 1) - vote.begin());
-        if (vote[best] == 0) continue;  // a separate piece of bone; leave it
-        votes[s][12] = best;            // reuse the last slot as the decision
+        decision[s] = vote[best] == 0 ? -1 : best;  // -1: a separate piece of bone; leave it
       }
       for (int64_t v = 0; v < distal; ++v) {
         if (parent[v] < 0) continue;
         const int32_t root = Find(parent, static_cast<int32_t>(v));
         if (island_of[root] < 0) continue;
-        const auto& vote = votes[island_of[root]];
-        const int to = vote[12];
-        if (vote[to] == 0 || to == lab.first[v]) continue;
+        const int to = decision[static_cast<size_t>(island_of[root])];
+        if (to < 0 || to == lab.first[v]) continue;
         lab.third[v] = lab.second[v];
         lab.m3[v] = std::max(lab.m3[v], static_cast<float>(h));
         lab.second[v] = lab.first[v];

@@ -28,9 +28,13 @@
 
 namespace fracrecon::phantom {
 
+// Most tibial fragments a phantom can have (the base included): issue 7's
+// scaling sweep asks for 15.
+inline constexpr int kMaxPhantomFragments = 15;
+
 struct FractureOptions {
   uint64_t seed = 1;
-  int fragments = 5;                    // K, including the base; 3..12
+  int fragments = 5;                    // K, including the base; 3..kMaxPhantomFragments
   double roughness_mm = 1.5;            // warp amplitude of the fracture surfaces, 0..3
   double roughness_wavelength_mm = 12;  // coarsest octave (then 6 and 3 mm)
   double cut_height_min_mm = 30.0;      // base cut height above the plafond (on the axis)

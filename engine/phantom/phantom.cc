@@ -128,7 +128,10 @@ SizePreset PresetFor(PhantomSize size) {
 
 Result<PhantomCase> GeneratePhantom(const PhantomOptions& options, const Progress& progress) {
   const int k = options.fragments;
-  if (k < 3 || k > 12) return MakeError(ErrorCode::kInvalidArgument, "--fragments must be in 3..12");
+  if (k < 3 || k > kMaxPhantomFragments) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "--fragments must be in 3.." + std::to_string(kMaxPhantomFragments));
+  }
   if (options.missing < 0 || options.missing > k - 2) {
     return MakeError(ErrorCode::kInvalidArgument, "--missing must be in 0..fragments-2");
   }
@@ -141,7 +144,14 @@ Result<PhantomCase> GeneratePhantom(const PhantomOptions& options, const Progres
   const SizePreset preset = PresetFor(options.size);
   const double spacing =
       options.anatomy_spacing_mm > 0 ? options.anatomy_spacing_mm : preset.anatomy_spacing_mm;
-  const ScanOptions fscan = options.fractured_scan.value_or(preset.fractured_scan);
+  ScanOptions fscan = options.fractured_scan.value_or(preset.fractured_scan);
+  if (options.fractured_slices != 0) {
+    if (options.fractured_slices < 16 || options.fractured_slices > 1000) {
+      return MakeError(ErrorCode::kInvalidArgument, "--slices must be in 16..1000");
+    }
+    fscan.slice_mm = ScanLength(fscan) / options.fractured_slices;
+    fscan.slices = options.fractured_slices;
+  }
   const ScanOptions iscan = options.intact_scan.value_or(preset.intact_scan);
   if (fscan.columns < 16 || fscan.rows < 16 || fscan.slices < 16 || iscan.columns < 16 || iscan.rows < 16 ||
       iscan.slices < 16 || !(fscan.pixel_mm > 0) || !(fscan.slice_mm > 0) || !(iscan.pixel_mm > 0) ||

@@ -47,7 +47,7 @@ SizePreset PresetFor(PhantomSize size);
 
 struct PhantomOptions {
   uint64_t seed = 1;
-  int fragments = 5;                  // K tibial fragments including the base, 3..12
+  int fragments = 5;                  // K tibial fragments including the base, 3..kMaxPhantomFragments (15)
   int missing = 0;                    // the N smallest non-base fragments left out, 0..K-2
   std::filesystem::path anatomy_dir;  // real bone meshes (mesh_anatomy.h); empty = parametric
   // Extra contralateral shape difference (RMS mm, 0..5). Unset: 1.0 for the
@@ -67,6 +67,11 @@ struct PhantomOptions {
   std::optional<ScanOptions> fractured_scan;
   std::optional<ScanOptions> intact_scan;
   double min_fragment_mm3 = 0.0;
+  // Fractured scan slice count (0 = the scan's own): the slice spacing is
+  // scaled so that the scan covers the same length of the leg, i.e. only the
+  // volume's size changes, not what it holds (issue 7's pipeline-time sweep).
+  // 16..1000.
+  int fractured_slices = 0;
   CtAppearance appearance;  // noise_seed is derived from seed
 };
 

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <queue>
+#include <utility>
 
 #include <gtest/gtest.h>
 
@@ -58,9 +59,12 @@ TEST(FracturePartitionTest, FragmentsPartitionTheTibiaExactly) {
 
 TEST(FracturePartitionTest, EveryFragmentIsOneConnectedPiece) {
   const Leg& leg = TestAnatomy().fractured;
-  for (uint64_t seed : {2, 5}) {
-    auto p = PartitionTibia(leg, Options(seed, 8));
+  // 15: the most the phantom makes (kMaxPhantomFragments), where the island
+  // votes use every label slot.
+  for (const auto& [seed, k] : {std::pair<uint64_t, int>{2, 8}, {5, 8}, {3, kMaxPhantomFragments}}) {
+    auto p = PartitionTibia(leg, Options(seed, k));
     ASSERT_TRUE(p.ok()) << p.error().ToString();
+    ASSERT_EQ(static_cast<int>(p->fragments.size()), k);
     for (const Fragment& f : p->fragments) {
       const ScalarGrid& c = f.cell;
       const Eigen::Vector3i off = c.OffsetIn(leg.tibia.sdf);
@@ -185,7 +189,8 @@ TEST(FracturePartitionTest, FractureGapOpensALineOfTheRequestedWidthBetweenCells
 
 TEST(FracturePartitionTest, RejectsImpossibleRequests) {
   const Leg& leg = TestAnatomy().fractured;
-  EXPECT_EQ(PartitionTibia(leg, Options(1, 13)).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(PartitionTibia(leg, Options(1, kMaxPhantomFragments + 1)).error().code,
+            ErrorCode::kInvalidArgument);
   EXPECT_EQ(PartitionTibia(leg, Options(1, 2)).error().code, ErrorCode::kInvalidArgument);
   FractureOptions huge = Options(1, 12);
   huge.min_fragment_mm3 = 20000.0;

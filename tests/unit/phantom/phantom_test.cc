@@ -387,6 +387,25 @@ TEST(PhantomTest, TwoSeriesHaveTheirOwnGeometryAndTheMirrorMap) {
   EXPECT_LT((mapped - c.anatomy->fractured.plafond_mm).norm(), 1e-6);
 }
 
+TEST(PhantomTest, ASliceCountKeepsTheScannedLengthOfTheLeg) {
+  PhantomOptions o = TinyOptions(33, 4);
+  o.fractured_slices = 160;  // TinyOptions: 100 slices of 1.3 mm
+  auto c = GeneratePhantom(o);
+  ASSERT_TRUE(c.ok()) << c.error().ToString();
+  EXPECT_EQ(c->truth.fractured.dimensions[2], 160);
+  EXPECT_EQ(c->fractured_ct.geometry.size.z(), 160);
+  EXPECT_NEAR(c->truth.fractured.spacing_mm.z(), 100 * 1.3 / 160, 1e-9);
+  EXPECT_TRUE(c->fractured_ct.geometry.SameGrid(c->fractured_labels.geometry));
+  // The same bone, sampled more finely: the base's volume agrees with the
+  // 100-slice case's within a few per cent.
+  const PhantomCase* plain = Case(33, 4);
+  ASSERT_NE(plain, nullptr);
+  EXPECT_NEAR(c->truth.fragments[0].volume_mm3, plain->truth.fragments[0].volume_mm3,
+              0.05 * plain->truth.fragments[0].volume_mm3);
+  o.fractured_slices = 8;
+  EXPECT_EQ(GeneratePhantom(o).error().code, ErrorCode::kInvalidArgument);
+}
+
 TEST(PhantomTest, HonoursCancellation) {
   CancelToken token;
   token.Cancel();
@@ -399,6 +418,8 @@ TEST(PhantomTest, HonoursCancellation) {
 TEST(PhantomTest, RejectsBadOptions) {
   PhantomOptions o = TinyOptions(1);
   o.fragments = 2;
+  EXPECT_EQ(GeneratePhantom(o).error().code, ErrorCode::kInvalidArgument);
+  o.fragments = kMaxPhantomFragments + 1;
   EXPECT_EQ(GeneratePhantom(o).error().code, ErrorCode::kInvalidArgument);
   o = TinyOptions(1);
   o.missing = 4;  // K - 1
