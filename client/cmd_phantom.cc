@@ -33,6 +33,7 @@ struct PhantomArgs {
   double psf_mm = 0.6;
   double hu_offset = 0.0;
   int slices = 0;
+  double intact_voxel_scale = 1.0;
 };
 
 }  // namespace
@@ -83,6 +84,11 @@ void AddPhantomCommand(CLI::App& app, CommandContext& context) {
          "fractured CT slice count (16..1000; default: the size's); the slice spacing is scaled so the "
          "scan covers the same length of the leg")
       ->check(CLI::Range(16, 1000));
+  cmd->add_option(
+         "--intact-voxel-scale", args->intact_voxel_scale,
+         "intact CT voxel size times this, same field of view (0.4..2; < 1 = finer, a denser template)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.4, 2.0));
   cmd->callback([args, &context] {
     phantom::PhantomOptions options;
     options.seed = args->seed;
@@ -99,6 +105,7 @@ void AddPhantomCommand(CLI::App& app, CommandContext& context) {
     options.appearance.psf_sigma_mm = args->psf_mm;
     options.appearance.hu_offset_hu = args->hu_offset;
     options.fractured_slices = args->slices;
+    options.intact_voxel_scale = args->intact_voxel_scale;
     auto generated = phantom::GeneratePhantom(options);
     if (!generated.ok()) {
       std::cerr << "fracrecon phantom: " << generated.error().ToString() << "\n";

@@ -152,7 +152,17 @@ Result<PhantomCase> GeneratePhantom(const PhantomOptions& options, const Progres
     fscan.slice_mm = ScanLength(fscan) / options.fractured_slices;
     fscan.slices = options.fractured_slices;
   }
-  const ScanOptions iscan = options.intact_scan.value_or(preset.intact_scan);
+  ScanOptions iscan = options.intact_scan.value_or(preset.intact_scan);
+  if (options.intact_voxel_scale != 1.0) {
+    const double s = options.intact_voxel_scale;
+    if (!(s >= 0.4 && s <= 2.0))
+      return MakeError(ErrorCode::kInvalidArgument, "--intact-voxel-scale must be in 0.4..2");
+    iscan.columns = static_cast<int>(std::lround(iscan.columns / s));
+    iscan.rows = static_cast<int>(std::lround(iscan.rows / s));
+    iscan.slices = static_cast<int>(std::lround(iscan.slices / s));
+    iscan.pixel_mm *= s;
+    iscan.slice_mm *= s;
+  }
   if (fscan.columns < 16 || fscan.rows < 16 || fscan.slices < 16 || iscan.columns < 16 || iscan.rows < 16 ||
       iscan.slices < 16 || !(fscan.pixel_mm > 0) || !(fscan.slice_mm > 0) || !(iscan.pixel_mm > 0) ||
       !(iscan.slice_mm > 0)) {

@@ -72,6 +72,12 @@ struct PhantomOptions {
   // volume's size changes, not what it holds (issue 7's pipeline-time sweep).
   // 16..1000.
   int fractured_slices = 0;
+  // Intact scan voxel scale (1 = the scan's own): pixel and slice spacing
+  // times this, matrix and slice count divided by it, so the same field of
+  // view is sampled more finely (< 1) or coarsely. The intact tibia becomes
+  // the template, so this sets the template's point count (issue 7's
+  // template-size sweep). 0.4..2.
+  double intact_voxel_scale = 1.0;
   CtAppearance appearance;  // noise_seed is derived from seed
 };
 

@@ -406,6 +406,20 @@ TEST(PhantomTest, ASliceCountKeepsTheScannedLengthOfTheLeg) {
   EXPECT_EQ(GeneratePhantom(o).error().code, ErrorCode::kInvalidArgument);
 }
 
+TEST(PhantomTest, AnIntactVoxelScaleSamplesTheSameFieldOfViewMoreFinely) {
+  PhantomOptions o = TinyOptions(33, 4);
+  o.intact_voxel_scale = 0.5;  // TinyOptions: 110 x 110 x 65 at 1.1 x 1.1 x 1.6 mm
+  auto c = GeneratePhantom(o);
+  ASSERT_TRUE(c.ok()) << c.error().ToString();
+  const io::TruthSeries& i = c->truth.intact;
+  EXPECT_EQ(i.dimensions, (std::array<int, 3>{220, 220, 130}));
+  EXPECT_NEAR(i.spacing_mm.x(), 0.55, 1e-9);
+  EXPECT_NEAR(i.spacing_mm.z(), 0.8, 1e-9);
+  EXPECT_EQ(c->truth.fractured.dimensions, Case(33, 4)->truth.fractured.dimensions);  // untouched
+  o.intact_voxel_scale = 0.2;
+  EXPECT_EQ(GeneratePhantom(o).error().code, ErrorCode::kInvalidArgument);
+}
+
 TEST(PhantomTest, HonoursCancellation) {
   CancelToken token;
   token.Cancel();
