@@ -130,6 +130,10 @@ int main(int argc, char** argv) {
   app.add_option("--dihedral", copt.partition.growing.max_dihedral_deg, "patch growing dihedral bound, deg");
   app.add_option("--ridge", copt.partition.ridges.min_curvature_per_mm, "ridge curvature threshold");
   app.add_option("--model-features", copt.model_features, "feature indices the model reads");
+  app.add_option("--rim-split-lead", copt.coarse.rim_split_lead_mm,
+                 "coarse surfaces: ridge band split, fracture's lead (mm); negative: no split");
+  app.add_option("--articular-min-peak", copt.intact_labels.articular_min_peak_fraction,
+                 "intact articular training faces: least dense-layer peak, fraction of the scan's contrast");
   bool align = false, no_intact_articular = false, fragment_articular = false;
   app.add_flag("--no-intact-articular", no_intact_articular, "no articular training from the intact scan");
   app.add_flag("--fragment-articular", fragment_articular, "articular training from the fragments too");

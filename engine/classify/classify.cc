@@ -299,7 +299,8 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
     fc.mean_edge_mm = w.partition.mean_edge_mm;
     fc.coarse = w.coarse;
     fc.rim_grown_mm2 = GrowFractureIntoRidges(nb, w.profiles.centroids, areas, w.partition.face_ridge,
-                                              w.coarse ? options.coarse.rim_growth_mm : 0.0, fc.face_class);
+                                              w.coarse ? options.coarse.rim_growth_mm : 0.0, fc.face_class,
+                                              options.coarse.rim_split_lead_mm);
     for (size_t f = 0; f < w.fov_cut.size(); ++f) {
       if (w.fov_cut[f] == 0) continue;
       fc.face_class[f] = SurfaceClass::kPeriosteal;

@@ -65,6 +65,16 @@ struct CoarseSurfaceOptions {
   // of fracture into periosteal-predicted ridge-band faces. Valid [0, 10];
   // 0 disables.
   double rim_growth_mm = 3.0;
+  // The ridge band is split between fracture and the periosteum beside it
+  // (GrowFractureIntoRidges' split_lead_mm): a band face turns fracture when
+  // its nearest fracture face is nearer than its nearest off-band periosteal
+  // face plus this lead. Predicted fracture stops short of the crest (its
+  // last cortex-thick band reads cortical), so the lead moves the split
+  // toward the crest. Decision 0036, bench_classify pipeline mode, 10 seeds:
+  // lead 0 / 0.5 / 1 / 1.5 mm, accuracy 0.9180 / 0.9166 / 0.9146 / 0.9127, mean
+  // |case fracture area error| 4.2 / 2.9 / 2.0 / 2.2 %; unsplit 3 mm reach
+  // 0.9101 and 2.9 %. Negative: no split (the reach alone bounds growth).
+  double rim_split_lead_mm = 1.0;
 };
 
 struct ClassifyOptions {
@@ -83,11 +93,16 @@ struct ClassifyOptions {
   SelfTrainingOptions self_training;
   GaussianModelOptions model;
   // Features the class model reads (ProfileFeature values): the inside
-  // profile's shape at 0..3 mm and the mean beneath. The outside features are
-  // left out: a displaced articular fragment has no talus outside, unlike
+  // profile's shape at 0.5..3 mm and the mean beneath. The outside features
+  // are left out: a displaced articular fragment has no talus outside, unlike
   // the intact joint the model learns articular from, so they would tie
   // "articular" to "in place". They still drive the choice of training faces.
-  std::vector<int> model_features{kAt0, kAt05, kAt10, kAt15, kAt20, kAt25, kAt30, kDeepMean};
+  // The sample at the edge itself (kAt0) is left out for the same reason: it
+  // is half outside, and at the intact joint the partner's plate 1.5 mm away
+  // lifts it (~630 HU against ~520 HU on displaced plates, phantom seed 10),
+  // so a displaced plate read as periosteal (decision 0036: 10 seeds,
+  // pipeline articular recall 0.596 -> 0.843 with the plate gate below).
+  std::vector<int> model_features{kAt05, kAt10, kAt15, kAt20, kAt25, kAt30, kDeepMean};
   bool train_from_intact = true;     // use intact_ct / intact_surface when given
   bool train_from_fragments = true;  // obviously cortical / cancellous fragment faces
   // Log prior per class (periosteal, fracture, articular), added to the

@@ -56,18 +56,30 @@ int VotePatches(const std::vector<int>& face_patch, int patch_count, const Eigen
 
 double GrowFractureIntoRidges(const partition::FaceNeighbours& nb, const Vertices& centroids,
                               const Eigen::VectorXd& areas, const std::vector<uint8_t>& face_ridge,
-                              double max_distance_mm, std::vector<SurfaceClass>& face_class) {
+                              double max_distance_mm, std::vector<SurfaceClass>& face_class,
+                              double split_lead_mm) {
   if (!(max_distance_mm > 0.0)) return 0.0;
   const Eigen::Index nf = nb.rows();
+  // Multi-source Dijkstra through the ridge band. Sources: every fracture
+  // face (owner 1, at distance 0) and, when the band is split, every
+  // periosteal face off the band (owner 0, at distance split_lead_mm). A
+  // band face takes the owner of its nearest source.
+  const bool split_band = split_lead_mm >= 0.0;
   std::vector<double> dist(static_cast<size_t>(nf), std::numeric_limits<double>::infinity());
+  std::vector<uint8_t> owner(static_cast<size_t>(nf), 0);
   using Item = std::pair<double, int>;
   std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
   for (Eigen::Index f = 0; f < nf; ++f) {
-    if (face_class[static_cast<size_t>(f)] != SurfaceClass::kFracture) continue;
-    dist[static_cast<size_t>(f)] = 0.0;
-    queue.emplace(0.0, static_cast<int>(f));
+    const SurfaceClass c = face_class[static_cast<size_t>(f)];
+    const bool fracture_source = c == SurfaceClass::kFracture;
+    const bool periosteal_source =
+        split_band && c == SurfaceClass::kPeriosteal && face_ridge[static_cast<size_t>(f)] == 0;
+    if (!fracture_source && !periosteal_source) continue;
+    const double d0 = fracture_source ? 0.0 : split_lead_mm;
+    dist[static_cast<size_t>(f)] = d0;
+    owner[static_cast<size_t>(f)] = fracture_source ? 1 : 0;
+    queue.emplace(d0, static_cast<int>(f));
   }
-  double grown = 0.0;
   while (!queue.empty()) {
     const auto [d, f] = queue.top();
     queue.pop();
@@ -75,18 +87,18 @@ double GrowFractureIntoRidges(const partition::FaceNeighbours& nb, const Vertice
     for (int e = 0; e < 3; ++e) {
       const int g = nb(f, e);
       if (g < 0 || face_ridge[static_cast<size_t>(g)] == 0) continue;
-      if (face_class[static_cast<size_t>(g)] != SurfaceClass::kPeriosteal &&
-          face_class[static_cast<size_t>(g)] != SurfaceClass::kFracture)
-        continue;
+      if (face_class[static_cast<size_t>(g)] != SurfaceClass::kPeriosteal) continue;
       const double dg = d + (centroids.row(f) - centroids.row(g)).norm();
       if (dg > max_distance_mm || dg >= dist[static_cast<size_t>(g)]) continue;
       dist[static_cast<size_t>(g)] = dg;
+      owner[static_cast<size_t>(g)] = owner[static_cast<size_t>(f)];
       queue.emplace(dg, g);
     }
   }
+  double grown = 0.0;
   for (Eigen::Index f = 0; f < nf; ++f) {
     if (face_class[static_cast<size_t>(f)] == SurfaceClass::kPeriosteal &&
-        dist[static_cast<size_t>(f)] <= max_distance_mm) {
+        owner[static_cast<size_t>(f)] == 1 && dist[static_cast<size_t>(f)] <= max_distance_mm) {
       face_class[static_cast<size_t>(f)] = SurfaceClass::kFracture;
       grown += areas(f);
     }

@@ -40,10 +40,20 @@ int VotePatches(const std::vector<int>& face_patch, int patch_count, const Eigen
 // periosteum, the inward profile of a fracture face within about a cortex
 // thickness of the edge runs along the cut cortex and reads cortical; on a
 // smoothed (segmented) surface that edge is a rounded ridge band, and the
-// band, not the profile, says where the fracture surface ends. centroids:
-// #F by 3. Returns the area relabelled (mm2). max_distance_mm <= 0: no-op.
+// band, not the profile, says where the fracture surface ends.
+//
+// split_lead_mm >= 0 splits the band (decision 0036): the periosteal faces
+// off the band grow into it too, and a band face turns fracture only when
+// its nearest fracture face is nearer than its nearest off-band periosteal
+// face plus split_lead_mm. The crest of the rounded edge, not the reach,
+// then bounds the growth. split_lead_mm < 0: fracture alone grows, up to
+// max_distance_mm.
+//
+// centroids: #F by 3. Returns the area relabelled (mm2). max_distance_mm
+// <= 0: no-op.
 double GrowFractureIntoRidges(const partition::FaceNeighbours& neighbours, const Vertices& centroids,
                               const Eigen::VectorXd& face_areas, const std::vector<uint8_t>& face_ridge,
-                              double max_distance_mm, std::vector<SurfaceClass>& face_class);
+                              double max_distance_mm, std::vector<SurfaceClass>& face_class,
+                              double split_lead_mm = -1.0);
 
 }  // namespace fracrecon::classify

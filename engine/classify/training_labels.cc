@@ -13,6 +13,7 @@ std::vector<int> IntactTrainingLabels(const Mesh& intact, const Volume& ct, cons
   if (nf == 0) return labels;
   const auto [lo, hi] = BoundingBox(intact);
   const double partner_hu = ref.soft_hu + o.partner_fraction * ref.Contrast();
+  const double plate_hu = ref.soft_hu + o.articular_min_peak_fraction * ref.Contrast();
   const ImageGeometry& g = ct.geometry;
   for (int f = 0; f < nf; ++f) {
     const Eigen::Vector3d c = profiles.centroids.row(f).transpose();
@@ -29,7 +30,8 @@ std::vector<int> IntactTrainingLabels(const Mesh& intact, const Volume& ct, cons
     const bool partner = features(f, kOutsideMax) > partner_hu;
     if (!partner) {
       labels[static_cast<size_t>(f)] = static_cast<int>(SurfaceClass::kPeriosteal);
-    } else if (o.articular && c.z() < lo.z() + o.distal_zone_mm && n.z() < o.articular_max_normal_z) {
+    } else if (o.articular && c.z() < lo.z() + o.distal_zone_mm && n.z() < o.articular_max_normal_z &&
+               features(f, kPeakIn) >= plate_hu) {
       labels[static_cast<size_t>(f)] = static_cast<int>(SurfaceClass::kArticular);
     }
   }

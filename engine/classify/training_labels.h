@@ -34,6 +34,14 @@ struct IntactLabelOptions {
   // Something dense outside: kOutsideMax above soft + this fraction of the
   // scan's contrast (dense - soft). Valid range (0, 1).
   double partner_fraction = 0.5;
+  // Articular candidates must also show a dense plate: kPeakIn above soft +
+  // this fraction of the contrast. A face facing down with bone outside but
+  // no dense layer of its own is not on the tibial plate: the segmented
+  // intact surface there runs through the joint gap or over the talus, and
+  // its profile (peak ~0.6 of the plate's on phantom seeds 2 and 8) would
+  // widen the articular model until displaced plates read as periosteal.
+  // Valid range [0, 1); 0 disables.
+  double articular_min_peak_fraction = 0.8;
   // Articular faces of the intact scan are used for training. Off when the
   // intact segmentation cannot be trusted to separate the tibia from the
   // talus (a merged region has no tibial plafond on its surface, and its

@@ -96,6 +96,56 @@ TEST(GrowFractureIntoRidges, ReachesIntoTheRidgeBandOnlyAndOnlyAsFarAsAllowed) {
   EXPECT_DOUBLE_EQ(area, relabelled);
 }
 
+TEST(GrowFractureIntoRidges, ASplitBandStopsWhereThePeriostealSideIsNearerThanTheFractureSideAndItsLead) {
+  // 30 x 4 mm: fracture for x < 6, a ridge band at 6 <= x < 16, periosteal
+  // off the band for x >= 16. The reach (20 mm) would take the whole band;
+  // split, a band face turns fracture while its distance to the last
+  // fracture centroid (x ~ 5.67) is below its distance to the first
+  // off-band periosteal centroid (x ~ 16.33) plus the lead.
+  const Mesh m = PlanarGrid(30, 4);
+  const Vertices c = Centroids(m);
+  const int nf = m.TriangleCount();
+  std::vector<SurfaceClass> cls(static_cast<size_t>(nf), SurfaceClass::kPeriosteal);
+  std::vector<uint8_t> ridge(static_cast<size_t>(nf), 0);
+  for (int f = 0; f < nf; ++f) {
+    const double x = c(f, 0);
+    if (x < 6) cls[static_cast<size_t>(f)] = SurfaceClass::kFracture;
+    if (x >= 6 && x < 16) ridge[static_cast<size_t>(f)] = 1;
+  }
+  const auto nb = partition::ComputeFaceNeighbours(m);
+  const Eigen::VectorXd areas = FaceAreas(m);
+
+  std::vector<SurfaceClass> unsplit = cls;
+  GrowFractureIntoRidges(nb, c, areas, ridge, 20.0, unsplit);
+  for (int f = 0; f < nf; ++f) {
+    if (ridge[static_cast<size_t>(f)] != 0) {
+      EXPECT_EQ(unsplit[static_cast<size_t>(f)], SurfaceClass::kFracture);
+    }
+  }
+
+  for (const double lead : {0.0, 2.0}) {
+    std::vector<SurfaceClass> split = cls;
+    GrowFractureIntoRidges(nb, c, areas, ridge, 20.0, split, lead);
+    // The midpoint of the band, moved toward the periosteum by half the lead;
+    // geodesic paths along the triangle graph are a little longer than
+    // straight lines, so faces within 1 mm of it may go either way.
+    const double boundary = 0.5 * (5.67 + 16.33) + 0.5 * lead;
+    for (int f = 0; f < nf; ++f) {
+      const double x = c(f, 0);
+      const SurfaceClass after = split[static_cast<size_t>(f)];
+      if (x < 6) {
+        EXPECT_EQ(after, SurfaceClass::kFracture);
+      } else if (x >= 16) {
+        EXPECT_EQ(after, SurfaceClass::kPeriosteal) << "off-band periosteum never turns";
+      } else if (x < boundary - 1.0) {
+        EXPECT_EQ(after, SurfaceClass::kFracture) << "lead " << lead << " x " << x;
+      } else if (x > boundary + 1.0) {
+        EXPECT_EQ(after, SurfaceClass::kPeriosteal) << "lead " << lead << " x " << x;
+      }
+    }
+  }
+}
+
 TEST(VotePatches, PurePatchTakesItsMajorityMixedPatchKeepsItsFaces) {
   const Mesh m = PlanarGrid(4, 1);  // 8 faces of 0.5 mm2
   const Eigen::VectorXd areas = FaceAreas(m);

@@ -8,10 +8,11 @@
 //
 // Issue 4 targets (accuracy >= 92 %, recall >= 85 % per class, case fracture
 // area within 5 %) are asserted only where the method meets them today (see
-// docs/decisions/0034); the rest are recorded as figures in the test log, not
+// docs/decisions/0036); the rest are recorded as figures in the test log, not
 // loosened into weaker assertions. The rim growth and the resolution-scaled
 // curvature radius (0035) are unit-tested in label_regularization_test.cc
-// and partition_test.cc.
+// and partition_test.cc, the band split and the articular plate gate (0036)
+// in label_regularization_test.cc and training_labels_test.cc.
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -43,9 +44,16 @@ const pipeline::RegionSurface* LargestTibia(const pipeline::SegmentStageResult& 
   return best;
 }
 
-TEST(SegmentedAccuracy, Seed8TrainedLikeThePipeline) {
+struct SegmentedFigures {
+  ClassConfusion confusion;
+  double fracture_error = 0.0;  // (predicted - true) / true, total over the case
+};
+
+// Segments phantom `seed`'s two scans, classifies the segmented tibial
+// fragments as the pipeline does, and scores them by nearest truth face.
+void ClassifySegmentedCase(int seed, SegmentedFigures& out) {
   phantom::PhantomOptions po;
-  po.seed = 8;
+  po.seed = static_cast<uint64_t>(seed);
   po.size = phantom::PhantomSize::kSmall;
   auto pc = phantom::GeneratePhantom(po);
   ASSERT_TRUE(pc.ok()) << pc.error().ToString();
@@ -84,7 +92,7 @@ TEST(SegmentedAccuracy, Seed8TrainedLikeThePipeline) {
   for (size_t i = 0; i < centres.size(); ++i) points.row(static_cast<Eigen::Index>(i)) = centres[i].transpose();
   const solve::KdTree tree(points);
 
-  ClassConfusion all;
+  ClassConfusion& all = out.confusion;
   double true_fracture = 0, predicted_fracture = 0;
   for (size_t i = 0; i < in.fragments.size(); ++i) {
     const Mesh& m = *in.fragments[i];
@@ -100,16 +108,35 @@ TEST(SegmentedAccuracy, Seed8TrainedLikeThePipeline) {
   }
   ASSERT_GT(all.Total(), 0.0);
   ASSERT_GT(true_fracture, 0.0);
-  const double fracture_error = (predicted_fracture - true_fracture) / true_fracture;
-  std::printf("segmented seed 8: accuracy %.4f recall P %.3f F %.3f A %.3f fracture %.0f / %.0f mm2 (%+.1f%%)\n",
-              all.Accuracy(), all.Recall(SurfaceClass::kPeriosteal), all.Recall(SurfaceClass::kFracture),
-              all.Recall(SurfaceClass::kArticular), predicted_fracture, true_fracture, 100 * fracture_error);
+  out.fracture_error = (predicted_fracture - true_fracture) / true_fracture;
+  std::printf(
+      "segmented seed %d: accuracy %.4f recall P %.3f F %.3f A %.3f fracture %.0f / %.0f mm2 (%+.1f%%)\n",
+      seed, all.Accuracy(), all.Recall(SurfaceClass::kPeriosteal), all.Recall(SurfaceClass::kFracture),
+      all.Recall(SurfaceClass::kArticular), predicted_fracture, true_fracture, 100 * out.fracture_error);
+}
 
-  // Met today: periosteal recall.
-  EXPECT_GE(all.Recall(SurfaceClass::kPeriosteal), 0.85);
-  // Not met today (0034, 0035: seed 8 accuracy 0.908, recall F 0.843 / A
-  // 0.026, fracture -5.1 %), so not asserted: accuracy >= 0.92, fracture and
-  // articular recall >= 0.85, case fracture area within 5 %.
+TEST(SegmentedAccuracy, Seed8TrainedLikeThePipeline) {
+  SegmentedFigures f;
+  ASSERT_NO_FATAL_FAILURE(ClassifySegmentedCase(8, f));
+  // Met today (decision 0036: accuracy 0.9117, recall P 0.960 / F 0.868).
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kPeriosteal), 0.85);
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kFracture), 0.85);
+  // Not met today (0036: articular recall 0.176, its displaced plate reads
+  // as cortex; fracture -6.4 %, two of its pieces merged), so not asserted:
+  // accuracy >= 0.92, articular recall >= 0.85, case fracture area within 5 %.
+}
+
+// Seed 9 is one of the two seeds of bench_classify's ten (5 and 9) on which
+// the pipeline meets every issue-4 target on segmented surfaces (0036); it
+// guards that those targets stay reachable end to end.
+TEST(SegmentedAccuracy, Seed9MeetsEveryTarget) {
+  SegmentedFigures f;
+  ASSERT_NO_FATAL_FAILURE(ClassifySegmentedCase(9, f));
+  EXPECT_GE(f.confusion.Accuracy(), 0.92);
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kPeriosteal), 0.85);
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kFracture), 0.85);
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kArticular), 0.85);
+  EXPECT_LE(std::abs(f.fracture_error), 0.05);
 }
 
 }  // namespace
