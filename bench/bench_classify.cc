@@ -345,7 +345,10 @@ int main(int argc, char** argv) {
       classify::ClassConfusion sc;
       std::array<std::array<double, classify::kProfileFeatureCount>, 3> seg_fsum{};
       std::array<double, 3> seg_fcount{}, seg_edge{};
-      double seg_true_fracture = 0, seg_pred_fracture = 0;
+      // Predicted fracture on segmented faces with no truth face within 2 mm
+      // (a bridge between merged pieces, a bump off the bone): part of the
+      // case's fracture area that the confusion matrix does not see.
+      double seg_true_fracture = 0, seg_pred_fracture = 0, seg_unmapped_fracture = 0;
       for (size_t i = 0; i < sin.fragments.size(); ++i) {
         const Mesh& m = *sin.fragments[i];
         std::vector<int> truth(static_cast<size_t>(m.TriangleCount()), -1);
@@ -418,6 +421,14 @@ int main(int argc, char** argv) {
         sc.Add(fconf);
         seg_true_fracture += fconf.TrueArea(SurfaceClass::kFracture);
         seg_pred_fracture += sres->fragments[i].fracture_mm2;
+        {
+          const Eigen::VectorXd areas = FaceAreas(m);
+          for (int t = 0; t < m.TriangleCount(); ++t) {
+            if (truth[static_cast<size_t>(t)] < 0 &&
+                sres->fragments[i].face_class[static_cast<size_t>(t)] == SurfaceClass::kFracture)
+              seg_unmapped_fracture += areas(t);
+          }
+        }
         if (features) {
           const auto prof = classify::SampleFaceProfiles(m, pc->fractured_ct, copt.profile);
           const auto x = classify::ComputeProfileFeatures(prof.hu, copt.profile);
@@ -491,10 +502,10 @@ int main(int argc, char** argv) {
           seg_true_fracture > 0 ? (seg_pred_fracture - seg_true_fracture) / seg_true_fracture : 0.0;
       seg_cases_within += std::abs(seg_err) <= 0.05;
       std::printf("  segmented (%zu tibial surfaces, %.2f s): accuracy %.4f  recall P %.3f F %.3f A %.3f  "
-                  "fracture %.0f / %.0f mm2 (%+.1f%%)\n",
+                  "fracture %.0f / %.0f mm2 (%+.1f%%; %.0f mm2 of it on faces 2 mm off every truth face)\n",
                   sin.fragments.size(), ssecs, sc.Accuracy(), sc.Recall(SurfaceClass::kPeriosteal),
                   sc.Recall(SurfaceClass::kFracture), sc.Recall(SurfaceClass::kArticular), seg_pred_fracture,
-                  seg_true_fracture, 100 * seg_err);
+                  seg_true_fracture, 100 * seg_err, seg_unmapped_fracture);
       all_seg.Add(sc);
     }
   }
