@@ -66,6 +66,7 @@ std::vector<FragmentScore> ScoreAgainst(const LabelVolume& predicted, const Labe
 pipeline::SegmentStageOptions g_options;
 bool g_verbose = false;
 double g_fracture_gap_mm = phantom::PhantomOptions{}.fracture_gap_mm;
+double g_hu_offset = 0.0, g_noise_scale = 1.0;
 
 // Mean distance from the vertices of `from` to the surface of `to` (exact
 // point-triangle distance over the triangles incident to the vertices of
@@ -128,6 +129,8 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
   options.fragments = k;
   options.size = size;
   options.fracture_gap_mm = g_fracture_gap_mm;
+  options.appearance.hu_offset_hu = g_hu_offset;
+  options.appearance.noise_sigma_hu *= g_noise_scale;
   auto c = phantom::GeneratePhantom(options);
   if (!c.ok()) {
     std::fprintf(stderr, "seed %llu: %s\n", static_cast<unsigned long long>(seed), c.error().ToString().c_str());
@@ -315,6 +318,12 @@ int main(int argc, char** argv) {
   app.add_option("--first-seed", first_seed, "phantom mode: the first seed");
   app.add_option("--size", size, "phantom mode: small or clinical")->check(CLI::IsMember({"small", "clinical"}));
   app.add_option("--fracture-gap", g_fracture_gap_mm, "phantom mode: PhantomOptions::fracture_gap_mm (0 = no line)");
+  app.add_option("--hu-offset", g_hu_offset, "phantom mode: HU offset of the scan (scanner difference)");
+  app.add_option("--noise-scale", g_noise_scale, "phantom mode: noise sigma multiplier")
+      ->check(CLI::Range(0.0, 8.0));
+  app.add_option("--bone-sigmas", g_options.segment.levels.bone_sigmas, "ScanLevelOptions::bone_sigmas");
+  app.add_option("--min-bone-contrast", g_options.segment.levels.min_bone_contrast_hu,
+                 "ScanLevelOptions::min_bone_contrast_hu");
   app.add_option("--phantom-min-mm3", phantom_min_mm3, "phantom mode: score fragments at least this large");
   app.add_option("--boundary-passes", g_options.segment.boundary_passes, "SegmentOptions::boundary_passes");
   app.add_option("--boundary-reach", g_options.segment.boundary_reach_mm, "SegmentOptions::boundary_reach_mm");
@@ -327,6 +336,7 @@ int main(int argc, char** argv) {
   app.add_option("--gap-step-mm", g_options.segment.gaps.min_step_mm, "GapOptions::min_step_mm (0 = one voxel)");
   app.add_flag("--verbose", g_verbose, "phantom mode: print levels and what each region holds");
   app.add_flag("!--no-gaps", g_options.segment.split_at_gaps, "SegmentOptions::split_at_gaps off");
+  app.add_flag("!--no-boundary-grow", g_options.segment.boundary_grow, "SegmentOptions::boundary_grow off");
   app.add_flag("!--no-snap", g_options.snap_to_edges, "SegmentStageOptions::snap_to_edges off");
   std::vector<std::string> only;
   app.add_option("--only", only, "with --fracsegnet: only these crops, e.g. 002_LI");

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <optional>
@@ -376,66 +377,104 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
 // from being judged against the cortex beside or behind it (the earlier
 // 5-voxel cube did exactly that and peeled up to three layers of exposed
 // cancellous bone). Dense voxels are peeled too: outside a 1500 HU cortex
-// the blur stays above the cortical threshold for a voxel or more. Returns
-// the voxels removed. Each pass judges every boundary voxel on the labels as
-// they were at the pass's start: parallel (TBB) over slices, then applied.
+// the blur stays above the cortical threshold for a voxel or more.
+//
+// With `grow`, the same rule also adds: a background voxel whose face
+// neighbours carry one label only and that lies at or above that label's
+// half level joins it. The bone threshold follows the scan's noise (4 sigma
+// of soft tissue), so under twice the noise it rises above the half level of
+// a cancellous fracture face, and the grown label falls short of the face
+// (decision 0071); judged on the profile, the face comes back. A voxel
+// touching two labels stays background (the contact between touching
+// fragments has no edge to find).
+//
+// Returns the voxels changed. Each pass judges every boundary voxel on the
+// labels as they were at its start: parallel (TBB) over slices, then applied.
 int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const ScanLevels& levels, int passes,
-                       double reach_mm, double level_fraction) {
+                       double reach_mm, double level_fraction, bool grow) {
   const Eigen::Vector3i n = labels.geometry.size;
   const Eigen::Vector3d spacing = labels.geometry.spacing_mm;
   const double step_mm = 0.25 * spacing.minCoeff();
   const int steps = std::max(1, static_cast<int>(std::ceil(reach_mm / step_mm)));
-  int64_t removed_total = 0;
+  // The half level at voxel (i, j, k) for label l: soft tissue plus
+  // level_fraction of the way to the peak on l's inward profile; NaN when l
+  // has no inward direction there.
+  auto half_level = [&](int i, int j, int k, uint16_t l) {
+    // Inward: toward the label's own voxels around (the mean offset of
+    // same-label voxels in the 5³ neighbourhood), the label surface's
+    // normal. Not the HU gradient: at the rim of a cancellous fracture face
+    // that points at the cortex beside it.
+    Eigen::Vector3d inward = Eigen::Vector3d::Zero();
+    for (int dk = -2; dk <= 2; ++dk)
+      for (int dj = -2; dj <= 2; ++dj)
+        for (int di = -2; di <= 2; ++di) {
+          const int a = i + di, b = j + dj, c = k + dk;
+          if (a < 0 || b < 0 || c < 0 || a >= n.x() || b >= n.y() || c >= n.z()) continue;
+          if (labels.at(a, b, c) == l) inward += Eigen::Vector3d(di, dj, dk).cwiseProduct(spacing);
+        }
+    const double inward_norm = inward.norm();
+    if (!(inward_norm > 0)) return std::numeric_limits<double>::quiet_NaN();
+    const Eigen::Vector3d step_index = (inward / inward_norm * step_mm).cwiseQuotient(spacing);
+    float peak = smoothed.at(i, j, k);
+    Eigen::Vector3d at(i, j, k);
+    for (int s = 0; s < steps; ++s) {
+      at += step_index;
+      peak = std::max(peak, static_cast<float>(SampleTrilinearAtIndex(smoothed, at)));
+    }
+    return levels.soft_tissue_hu + level_fraction * (peak - levels.soft_tissue_hu);
+  };
+  int64_t changed_total = 0;
   for (int pass = 0; pass < passes; ++pass) {
-    std::vector<std::vector<int64_t>> peel_by_slice(static_cast<size_t>(n.z()));
+    std::vector<std::vector<std::pair<int64_t, uint16_t>>> change_by_slice(static_cast<size_t>(n.z()));
     tbb::parallel_for(tbb::blocked_range<int>(0, n.z()), [&](const tbb::blocked_range<int>& range) {
       for (int k = range.begin(); k < range.end(); ++k) {
-        std::vector<int64_t>& peel = peel_by_slice[static_cast<size_t>(k)];
+        auto& change = change_by_slice[static_cast<size_t>(k)];
         for (int j = 0; j < n.y(); ++j)
           for (int i = 0; i < n.x(); ++i) {
             const int64_t p = labels.LinearIndex(i, j, k);
-            if (!labels.voxels[static_cast<size_t>(p)]) continue;
-            const bool boundary = (i > 0 && !labels.at(i - 1, j, k)) || (i + 1 < n.x() && !labels.at(i + 1, j, k)) ||
-                                  (j > 0 && !labels.at(i, j - 1, k)) || (j + 1 < n.y() && !labels.at(i, j + 1, k)) ||
-                                  (k > 0 && !labels.at(i, j, k - 1)) || (k + 1 < n.z() && !labels.at(i, j, k + 1));
-            if (!boundary) continue;
-            // Inward: toward the label's own voxels around (the mean offset
-            // of same-label voxels in the 5³ neighbourhood), the label
-            // surface's normal. Not the HU gradient: at the rim of a
-            // cancellous fracture face that points at the cortex beside it.
-            const uint16_t l = labels.voxels[static_cast<size_t>(p)];
-            Eigen::Vector3d inward = Eigen::Vector3d::Zero();
-            for (int dk = -2; dk <= 2; ++dk)
-              for (int dj = -2; dj <= 2; ++dj)
-                for (int di = -2; di <= 2; ++di) {
-                  const int a = i + di, b = j + dj, c = k + dk;
-                  if (a < 0 || b < 0 || c < 0 || a >= n.x() || b >= n.y() || c >= n.z()) continue;
-                  if (labels.at(a, b, c) == l) inward += Eigen::Vector3d(di, dj, dk).cwiseProduct(spacing);
-                }
-            const double inward_norm = inward.norm();
-            if (!(inward_norm > 0)) continue;
-            const Eigen::Vector3d step_index = (inward / inward_norm * step_mm).cwiseQuotient(spacing);
+            const uint16_t own = labels.voxels[static_cast<size_t>(p)];
+            if (!own && !grow) continue;
+            // Face neighbours: a background one makes a labelled voxel a
+            // boundary voxel; a background voxel needs exactly one label
+            // among them.
+            bool background_beside = false, two_labels = false;
+            uint16_t beside = 0;
+            auto visit = [&](uint16_t l) {
+              if (!l)
+                background_beside = true;
+              else if (beside && beside != l)
+                two_labels = true;
+              else
+                beside = l;
+            };
+            if (i > 0) visit(labels.at(i - 1, j, k));
+            if (i + 1 < n.x()) visit(labels.at(i + 1, j, k));
+            if (j > 0) visit(labels.at(i, j - 1, k));
+            if (j + 1 < n.y()) visit(labels.at(i, j + 1, k));
+            if (k > 0) visit(labels.at(i, j, k - 1));
+            if (k + 1 < n.z()) visit(labels.at(i, j, k + 1));
             const float hu = smoothed.voxels[static_cast<size_t>(p)];
-            float peak = hu;
-            Eigen::Vector3d at(i, j, k);
-            for (int s = 0; s < steps; ++s) {
-              at += step_index;
-              peak = std::max(peak, static_cast<float>(SampleTrilinearAtIndex(smoothed, at)));
+            if (own) {
+              if (!background_beside) continue;
+              const double half = half_level(i, j, k, own);
+              if (hu < half) change.emplace_back(p, uint16_t{0});
+            } else {
+              if (!beside || two_labels) continue;
+              const double half = half_level(i, j, k, beside);
+              if (hu >= half) change.emplace_back(p, beside);
             }
-            const double half = levels.soft_tissue_hu + level_fraction * (peak - levels.soft_tissue_hu);
-            if (hu < half) peel.push_back(p);
           }
       }
     });
-    int64_t removed = 0;
-    for (const auto& peel : peel_by_slice) {
-      for (int64_t p : peel) labels.voxels[static_cast<size_t>(p)] = 0;
-      removed += static_cast<int64_t>(peel.size());
+    int64_t changed = 0;
+    for (const auto& change : change_by_slice) {
+      for (const auto& [p, l] : change) labels.voxels[static_cast<size_t>(p)] = l;
+      changed += static_cast<int64_t>(change.size());
     }
-    removed_total += removed;
-    if (removed == 0) break;
+    changed_total += changed;
+    if (changed == 0) break;
   }
-  return removed_total;
+  return changed_total;
 }
 
 struct RegionStats {
@@ -635,7 +674,7 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options, label_count);
   finish_step("merge");
   RefineBoundary(labels, smoothed, levels, options.boundary_passes, options.boundary_reach_mm,
-                 options.boundary_level_fraction);
+                 options.boundary_level_fraction, options.boundary_grow);
   finish_step("refine");
   progress.Report(0.8, "labelling bones");
 

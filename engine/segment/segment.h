@@ -74,6 +74,10 @@ struct SegmentOptions {
   // 0.5, the partial-volume midpoint of an edge thick against the blur (a
   // thinner cortex comes out thick at 0.5; decision 0053).
   double boundary_level_fraction = 0.5;
+  // The refinement also adds background voxels at or above the half level
+  // (beside one label only), so the boundary follows the profile both ways
+  // (decision 0071).
+  bool boundary_grow = true;
   // Bone labelling: a region touching the proximal end of the field of view
   // is a shaft (tibia, or fibula for the thinner one).
   bool label_bones = true;

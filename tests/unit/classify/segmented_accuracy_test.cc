@@ -51,10 +51,15 @@ struct SegmentedFigures {
 
 // Segments phantom `seed`'s two scans, classifies the segmented tibial
 // fragments as the pipeline does, and scores them by nearest truth face.
-void ClassifySegmentedCase(int seed, SegmentedFigures& out) {
+// `hu_offset` and `noise_scale` shift both scans' HU and scale their noise
+// (a scanner difference, as bench_classify --hu-offset / --noise-scale).
+void ClassifySegmentedCase(int seed, SegmentedFigures& out, double hu_offset = 0.0,
+                           double noise_scale = 1.0) {
   phantom::PhantomOptions po;
   po.seed = static_cast<uint64_t>(seed);
   po.size = phantom::PhantomSize::kSmall;
+  po.appearance.hu_offset_hu = hu_offset;
+  po.appearance.noise_sigma_hu *= noise_scale;
   auto pc = phantom::GeneratePhantom(po);
   ASSERT_TRUE(pc.ok()) << pc.error().ToString();
 
@@ -118,20 +123,38 @@ void ClassifySegmentedCase(int seed, SegmentedFigures& out) {
 TEST(SegmentedAccuracy, Seed8TrainedLikeThePipeline) {
   SegmentedFigures f;
   ASSERT_NO_FATAL_FAILURE(ClassifySegmentedCase(8, f));
-  // Met today (decision 0036: accuracy 0.9117, recall P 0.960 / F 0.868).
+  // Met today (decision 0071: accuracy 0.9258, recall P 0.932 / F 0.944,
+  // fracture +2.0 %).
+  EXPECT_GE(f.confusion.Accuracy(), 0.92);
   EXPECT_GE(f.confusion.Recall(SurfaceClass::kPeriosteal), 0.85);
   EXPECT_GE(f.confusion.Recall(SurfaceClass::kFracture), 0.85);
-  // Not met today (0036: articular recall 0.176, its displaced plate reads
-  // as cortex; fracture -6.4 %, two of its pieces merged), so not asserted:
-  // accuracy >= 0.92, articular recall >= 0.85, case fracture area within 5 %.
+  EXPECT_LE(std::abs(f.fracture_error), 0.05);
+  // Not met today (0071: articular recall 0.296, its displaced plate reads
+  // as cortex), so not asserted: articular recall >= 0.85.
 }
 
-// Seed 9 is one of the two seeds of bench_classify's ten (5 and 9) on which
-// the pipeline meets every issue-4 target on segmented surfaces (0036); it
-// guards that those targets stay reachable end to end.
+// Seed 9 is one of the three seeds of bench_classify's ten (5, 7 and 9) on
+// which the pipeline meets every issue-4 target on segmented surfaces
+// (0071); it guards that those targets stay reachable end to end.
 TEST(SegmentedAccuracy, Seed9MeetsEveryTarget) {
   SegmentedFigures f;
   ASSERT_NO_FATAL_FAILURE(ClassifySegmentedCase(9, f));
+  EXPECT_GE(f.confusion.Accuracy(), 0.92);
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kPeriosteal), 0.85);
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kFracture), 0.85);
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kArticular), 0.85);
+  EXPECT_LE(std::abs(f.fracture_error), 0.05);
+}
+
+// "Works unchanged when the HU levels are shifted +-150 HU and the noise
+// doubled": seed 5 is the one seed of ten that meets every target under
+// that scanner difference (0071: accuracy 0.9216, recall 0.903 / 0.938 /
+// 0.942, fracture +4.6 %; the same at -150 HU). It guards the noise-robust
+// boundary: with the boundary refinement only peeling (boundary_grow off)
+// it gave accuracy 0.9038 and fracture +10.2 %.
+TEST(SegmentedAccuracy, Seed5UnderAScannerDifferenceMeetsEveryTarget) {
+  SegmentedFigures f;
+  ASSERT_NO_FATAL_FAILURE(ClassifySegmentedCase(5, f, 150.0, 2.0));
   EXPECT_GE(f.confusion.Accuracy(), 0.92);
   EXPECT_GE(f.confusion.Recall(SurfaceClass::kPeriosteal), 0.85);
   EXPECT_GE(f.confusion.Recall(SurfaceClass::kFracture), 0.85);

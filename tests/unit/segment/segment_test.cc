@@ -169,6 +169,23 @@ Scene MakeBlockWithFractureFace(uint64_t seed) {
   return s;
 }
 
+// Share of the two voxel layers under the block's bare (+x) face, away from
+// its rim, that carry `label`.
+double FractureFaceKept(const Scene& scene, const LabelVolume& labels, int label) {
+  int64_t face = 0, kept = 0;
+  const ImageGeometry& g = scene.ct.geometry;
+  for (int k = 0; k < g.size.z(); ++k)
+    for (int j = 0; j < g.size.y(); ++j)
+      for (int i = 0; i < g.size.x(); ++i) {
+        const Eigen::Vector3d p = g.IndexToWorld(Eigen::Vector3d(i, j, k));
+        if (scene.truth.at(i, j, k) == 1 && p.x() > 6.4 && std::abs(p.y()) < 4.5 && std::abs(p.z()) < 3.5) {
+          ++face;
+          kept += labels.at(i, j, k) == label;
+        }
+      }
+  return face > 0 ? static_cast<double>(kept) / static_cast<double>(face) : 0.0;
+}
+
 // The half-maximum boundary: the exposed cancellous face keeps its outer
 // layers (it is judged against its own cancellous level, not the cortex
 // beside it) and the blur outside the dense cortex is peeled. Before the
@@ -183,28 +200,42 @@ TEST(Segment, BoundaryFollowsBothCortexAndExposedCancellousBone) {
   ASSERT_EQ(r->regions.size(), 1u);
   const int label = r->regions[0].label;
   EXPECT_GT(Dice(r->labels, label, scene.truth, 1), 0.94);
-  int64_t truth_voxels = 0, labelled = 0, face = 0, face_kept = 0;
-  const ImageGeometry& g = scene.ct.geometry;
-  for (int k = 0; k < g.size.z(); ++k)
-    for (int j = 0; j < g.size.y(); ++j)
-      for (int i = 0; i < g.size.x(); ++i) {
-        truth_voxels += scene.truth.at(i, j, k) == 1;
-        labelled += r->labels.at(i, j, k) == label;
-        const Eigen::Vector3d p = g.IndexToWorld(Eigen::Vector3d(i, j, k));
-        // The two voxel layers under the fracture face, away from its rim.
-        if (scene.truth.at(i, j, k) == 1 && p.x() > 6.4 && std::abs(p.y()) < 4.5 && std::abs(p.z()) < 3.5) {
-          ++face;
-          face_kept += r->labels.at(i, j, k) == label;
-        }
-      }
-  ASSERT_GT(face, 0);
-  EXPECT_GT(static_cast<double>(face_kept) / face, 0.9) << face_kept << " of " << face;
+  int64_t truth_voxels = 0, labelled = 0;
+  for (size_t v = 0; v < scene.truth.voxels.size(); ++v) {
+    truth_voxels += scene.truth.voxels[v] == 1;
+    labelled += r->labels.voxels[v] == label;
+  }
+  EXPECT_GT(FractureFaceKept(scene, r->labels, label), 0.9);
   // The half-maximum puts the boundary of a cortex thinner than a few blur
   // sigmas (here 1.5 mm under ~0.8 mm of blur) about 0.35 mm outside its true
   // face, so the label comes out a few per cent large, never small.
   const double volume_ratio = static_cast<double>(labelled) / static_cast<double>(truth_voxels);
   EXPECT_GT(volume_ratio, 0.99) << labelled << " of " << truth_voxels;
   EXPECT_LT(volume_ratio, 1.13) << labelled << " of " << truth_voxels;
+}
+
+// A bone threshold above the cancellous face's half level (as soft tissue +
+// 4 sigma is under twice the noise: decision 0071) grows the label short of
+// the face; the refinement, judging background voxels on the same inward
+// profile, gives the face back. Without the growing side it stays short.
+TEST(Segment, BoundaryGrowsBackAFractureFaceBelowTheBoneThreshold) {
+  const Scene scene = MakeBlockWithFractureFace(7);
+  SegmentOptions options;
+  options.label_bones = false;
+  options.levels.min_bone_contrast_hu = 190;  // the face's half level is ~110 HU above soft tissue
+  for (const bool grow : {false, true}) {
+    options.boundary_grow = grow;
+    const auto r = Segment(scene.ct, options);
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    ASSERT_EQ(r->regions.size(), 1u);
+    const double kept = FractureFaceKept(scene, r->labels, r->regions[0].label);
+    if (grow) {
+      EXPECT_GT(kept, 0.9);  // 1.000 when written
+      EXPECT_GT(Dice(r->labels, r->regions[0].label, scene.truth, 1), 0.94);
+    } else {
+      EXPECT_LT(kept, 0.8);  // 0.545 when written
+    }
+  }
 }
 
 TEST(Segment, RejectsScanWithoutBone) {
