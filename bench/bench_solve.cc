@@ -15,6 +15,7 @@
 //               [--template-ambiguity-ratio R] [--template-max-rotation DEG] [--fragment-ambiguity-ratio R]
 //               [--no-fibula] [--no-assembly-check] [--oracle] [--true-template] [--no-global]
 //               [--overlap-weight W] [--overlap-tolerance G] [--ambiguity-batches N] [--seed S]
+//               [--ambiguity-contact-margin M]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
@@ -93,6 +94,7 @@ struct ModeFlags {
   bool global = true;                      // --no-global: no final global alignment
   double overlap_weight = -1.0;            // --overlap-weight W: the global alignment's overlap penalty
   double overlap_tolerance = -1.0;         // --overlap-tolerance G: its contact depth, in γ
+  double contact_margin = -1.0;  // --ambiguity-contact-margin M (0 = rivals not told apart by contact)
 };
 
 void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
@@ -110,6 +112,7 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   if (flags.fragment_ambiguity_ratio == 0) options.ambiguity_distance_gamma = 0.0;
   if (flags.fragment_ambiguity_ratio >= 1.0) options.ambiguity_error_ratio = flags.fragment_ambiguity_ratio;
   if (flags.ambiguity_batches) options.ambiguity_extra_batches = *flags.ambiguity_batches;
+  if (flags.contact_margin >= 0) options.ambiguity_contact_margin = flags.contact_margin;
   options.template_fibula = flags.fibula;
   options.require_connected = flags.assembly_check;
   options.global_alignment = flags.global;
@@ -509,6 +512,8 @@ int main(int argc, char** argv) {
         flags.ambiguity_batches = std::atoi(argv[++i]);
       else if (a == "--no-assembly-check")
         flags.assembly_check = false;
+      else if (a == "--ambiguity-contact-margin" && i + 1 < argc)
+        flags.contact_margin = std::atof(argv[++i]);
       else {
         std::fprintf(stderr, "bench_solve %s: unknown flag %s\n", argv[1], a.c_str());
         return 2;

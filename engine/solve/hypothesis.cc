@@ -193,14 +193,48 @@ std::vector<HypothesisOutcome> TestBatch(const std::vector<RigidTransform>& pose
 
 // Looks for a passing rival of the winner among `outcomes` (see
 // StagedTestOptions::ambiguity_distance_mm); marks `search` ambiguous.
+// Whether fracture contact `a` clearly exceeds `b`
+// (StagedTestOptions::ambiguity_contact_margin and _ratio).
+bool ClearlyMoreContact(double a, double b, const StagedTestOptions& options) {
+  return options.ambiguity_contact_margin > 0 && a >= b + options.ambiguity_contact_margin &&
+         a >= options.ambiguity_contact_ratio * b;
+}
+
+void NoteDismissedRival(const HypothesisOutcome& kept, const HypothesisOutcome& dismissed, double d,
+                        HypothesisSearch& search) {
+  ++search.rivals_dismissed_by_contact;
+  char note[200];
+  std::snprintf(
+      note, sizeof note,
+      "a pose %.1f mm away also passed (final error %.2f mm against %.2f) but touches less fracture "
+      "surface (contact %.2f against %.2f)",
+      d, dismissed.stage_errors_mm[2], kept.stage_errors_mm[2], dismissed.validation.contact_fraction,
+      kept.validation.contact_fraction);
+  search.dismissed_rival_note = note;
+}
+
 void CheckRivals(const std::vector<HypothesisOutcome>& outcomes, const OrientedPoints& samples,
                  const StagedTestOptions& options, HypothesisSearch& search) {
-  const double winner_error = search.outcome.stage_errors_mm[2];
   for (const HypothesisOutcome& q : outcomes) {
     if (!q.passed || search.ambiguous) continue;
+    const double winner_error = search.outcome.stage_errors_mm[2];
     if (q.stage_errors_mm[2] > options.ambiguity_error_ratio * winner_error) continue;
     const double d = MeanPoseDistance(samples, q.pose, search.outcome.pose);
     if (d < options.ambiguity_distance_mm) continue;
+    const double winner_contact = search.outcome.validation.contact_fraction;
+    const double contact = q.validation.contact_fraction;
+    if (ClearlyMoreContact(winner_contact, contact, options)) {
+      NoteDismissedRival(search.outcome, q, d, search);
+      continue;
+    }
+    if (ClearlyMoreContact(contact, winner_contact, options)) {
+      // The rival is the piece's place; the winner gives way, and the
+      // remaining poses are measured against the rival.
+      NoteDismissedRival(q, search.outcome, d, search);
+      search.outcome = q;
+      search.winner = -1;
+      continue;
+    }
     search.ambiguous = true;
     search.rival_distance_mm = d;
     search.rival_pose = q.pose;

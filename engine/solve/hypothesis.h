@@ -79,6 +79,17 @@ struct StagedTestOptions {
   double ambiguity_distance_mm = 0.0;
   double ambiguity_error_ratio = 1.25;
   int ambiguity_extra_batches = -1;
+  // Two such poses are told apart by their fracture contact
+  // (PoseValidation::contact_fraction: the share of the fragment's fracture
+  // samples touching the placed pieces) when one touches more by at least
+  // ambiguity_contact_margin AND by the factor ambiguity_contact_ratio: the
+  // one touching less is no rival (or, being the winner, gives way to the
+  // rival). A piece of one bone fits against its neighbours' fracture faces;
+  // a mirror-symmetric wrong pose fits the template as well but floats.
+  // Measured unreliable on contralateral templates (decision 0072): off by
+  // default. margin <= 0 disables it. margin [0, 1], ratio [1, inf)
+  double ambiguity_contact_margin = 0.0;
+  double ambiguity_contact_ratio = 1.5;
   // Symmetry probe (with the ambiguity check on): the winner spun 180° about
   // the mean normal of its outer samples, through their centroid, is tested
   // too and counts as a rival when it passes — the spin that maps a patch of
@@ -134,6 +145,10 @@ struct HypothesisSearch {
   double rival_contact_fraction = 0.0;  // PoseValidation::contact_fraction of the rival (0 without validation)
   bool rival_from_symmetry_probe = false;
   int rival_probe = 0;  // 0 none / a tested hypothesis, 1 the 180° spin, 2 a weakest-mode step
+  // Far passing poses set aside by their lower fracture contact
+  // (ambiguity_contact_margin), and what the last one was, for the report.
+  int rivals_dismissed_by_contact = 0;
+  std::string dismissed_rival_note;
 };
 
 // The symmetry probe of `pose` (see StagedTestOptions::symmetry_probe).

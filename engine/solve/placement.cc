@@ -19,6 +19,7 @@ void TakeSearch(const HypothesisSearch& search, PlacementResult& out) {
   out.placed = search.placed;
   out.ambiguous = search.ambiguous;
   out.rival_pose = search.rival_pose;
+  out.dismissed_rival_note = search.dismissed_rival_note;
   if (search.placed) {
     out.winner = search.winner;
     out.pose = search.outcome.pose;
@@ -93,7 +94,8 @@ Result<PlacementResult> PlaceFragment(const SurfaceModel& template_model, const 
   for (size_t c = 0; c < out.rejected_by_check.size(); ++c)
     out.rejected_by_check[c] += given.rejected_by_check[c];
   if (search.placed) {
-    out.winner += static_cast<int>(given_poses.size());  // an index among all tested poses
+    // An index among all tested poses (-1: a rival or probe pose took over).
+    if (out.winner >= 0) out.winner += static_cast<int>(given_poses.size());
   } else if (poses.empty()) {
     out.why = initial.empty() ? "no spin-image match (no template point of similar curvature and overlap)"
               : candidates.empty()

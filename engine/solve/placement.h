@@ -32,6 +32,8 @@ struct PlacementResult {
   std::string why;      // when not placed
   bool ambiguous = false;  // not placed because a rival pose fits about as well (HypothesisSearch::ambiguous)
   RigidTransform rival_pose;  // when ambiguous: the rival's pose (`outcome.pose` is the refused winner's)
+  std::string
+      dismissed_rival_note;  // a far passing pose set aside by its fracture contact (HypothesisSearch)
   double lambda = 0.0;
   int initial_correspondences = 0;    // |L_initial|
   int candidate_correspondences = 0;  // |L_candidate|

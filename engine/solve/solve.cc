@@ -484,6 +484,8 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   po.staged.ambiguity_distance_mm = options.ambiguity_distance_gamma * g;
   po.staged.ambiguity_error_ratio = options.ambiguity_error_ratio;
   po.staged.ambiguity_extra_batches = options.ambiguity_extra_batches;
+  po.staged.ambiguity_contact_margin = options.ambiguity_contact_margin;
+  po.staged.ambiguity_contact_ratio = options.ambiguity_contact_ratio;
   po.staged.symmetry_probe = options.symmetry_probe;
   po.staged.weakest_mode_probes = options.weakest_mode_probes;
   po.staged.validation_options = MakeValidationOptions(options, g);
@@ -656,6 +658,7 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
         // Validation off: the figures of the placed pose, for the record.
         NoteValidation(ValidatePose(pr.pose, validation, f.model.samples, full_target, po.staged.validation_options), r);
       }
+      if (!pr.dismissed_rival_note.empty()) r.validation_note += "; " + pr.dismissed_rival_note;
       // A manual initial pose that wins is a person's choice, not a third pose.
       const std::string refused =
           pr.placed && !pr.winner_was_given_pose

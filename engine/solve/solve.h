@@ -101,6 +101,13 @@ struct SolveOptions {
   // Batches after the winner's searched for a rival; negative = all the
   // remaining hypotheses (StagedTestOptions::ambiguity_extra_batches).
   int ambiguity_extra_batches = -1;
+  // Two such poses are told apart by fracture contact when one touches the
+  // placed pieces' fracture surfaces more by this margin and this factor
+  // (StagedTestOptions::ambiguity_contact_margin). 0 disables. Off: at 0.1
+  // it placed 4 more pieces more than 5 mm wrong over bench/solve_cases'
+  // 26 cases, for 2 more within 2 mm (decision 0072).
+  double ambiguity_contact_margin = 0.0;
+  double ambiguity_contact_ratio = 1.5;
   // Template alignment: a contralateral bone is not the patient's own, so its
   // staged thresholds are looser (see docs/decisions/0010-solve-template.md).
   TemplateCoarse template_coarse = TemplateCoarse::kAuto;
