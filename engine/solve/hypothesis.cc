@@ -202,7 +202,6 @@ bool ClearlyMoreContact(double a, double b, const StagedTestOptions& options) {
 
 void NoteDismissedRival(const HypothesisOutcome& kept, const HypothesisOutcome& dismissed, double d,
                         HypothesisSearch& search) {
-  ++search.rivals_dismissed_by_contact;
   char note[200];
   std::snprintf(
       note, sizeof note,

@@ -145,9 +145,8 @@ struct HypothesisSearch {
   double rival_contact_fraction = 0.0;  // PoseValidation::contact_fraction of the rival (0 without validation)
   bool rival_from_symmetry_probe = false;
   int rival_probe = 0;  // 0 none / a tested hypothesis, 1 the 180° spin, 2 a weakest-mode step
-  // Far passing poses set aside by their lower fracture contact
-  // (ambiguity_contact_margin), and what the last one was, for the report.
-  int rivals_dismissed_by_contact = 0;
+  // The last far passing pose set aside by its lower fracture contact
+  // (ambiguity_contact_margin), for the report; empty when none.
   std::string dismissed_rival_note;
 };
 
