@@ -160,13 +160,14 @@ ApiResult<JobRecord> JobManager::Cancel(const std::string& job_id) {
       queue_.erase(it);
       active_.erase(job_id);
       queue_cv_.notify_all();  // the head may have changed
-    } else if (auto active = active_.find(job_id); active != active_.end()) {
-      active->second.user_cancel = true;
-      active->second.token.Cancel();
-      running = true;
+    } else {
+      running = active_.count(job_id) != 0;
     }
   }
-  return Mutate(job_id, [running](JobRecord& j) -> ApiStatus {
+  // Record the request before signalling a running job: signalled first, its
+  // stage could end the job as cancelled before this record is written, and
+  // the caller whose request succeeded would be told the job "already ended".
+  auto recorded = Mutate(job_id, [running](JobRecord& j) -> ApiStatus {
     if (IsTerminal(j.state)) {
       return MakeApiError(ApiCode::kFailedPrecondition,
                           "job " + j.id + " already ended (" + std::string(JobStateName(j.state)) + ")");
@@ -175,6 +176,14 @@ ApiResult<JobRecord> JobManager::Cancel(const std::string& job_id) {
     if (!running) j.state = JobState::kCancelled;
     return {};
   });
+  if (recorded.ok() && running) {
+    std::lock_guard lock(queue_mutex_);
+    if (auto active = active_.find(job_id); active != active_.end()) {
+      active->second.user_cancel = true;
+      active->second.token.Cancel();
+    }
+  }
+  return recorded;
 }
 
 bool JobManager::IsActive(const std::string& job_id) const {
