@@ -8,7 +8,8 @@
 //                  [--no-intact-articular] [--fragment-articular]
 //                  [--rim-growth MM] [--coarse-purity P] [--coarse-edge MM] [--coarse-no-align]
 //                  [--curvature-edges N] [--curvature-radius MM]
-//                  [--intact-diagnostics] [--rim-diagnostics [--patch-diagnostics]]
+//                  [--min-region MM2] [--continuations-only true|false]
+//                  [--intact-diagnostics] [--rim-diagnostics] [--patch-diagnostics]
 //
 // Per case: area-weighted confusion, accuracy, per-class recall, fracture
 // area error per fragment (>= 200 mm2) and per case, partition + classify
@@ -85,6 +86,34 @@ std::vector<int> IntactSurfaceTruth(const phantom::PhantomCase& pc, const Mesh& 
   return out;
 }
 
+// --patch-diagnostics on truth surfaces: each patch of 100 mm2 or more with
+// its true class mix, its predicted mix and its area-weighted centre.
+void PrintPatchTruth(const Mesh& mesh, const classify::FragmentClasses& fc, const std::vector<int>& truth) {
+  const Eigen::VectorXd areas = FaceAreas(mesh);
+  std::vector<std::array<double, 3>> per(static_cast<size_t>(fc.patch_count), {0, 0, 0});
+  std::vector<std::array<double, 3>> pred = per;
+  std::vector<Eigen::Vector3d> centre(per.size(), Eigen::Vector3d::Zero());
+  for (int t = 0; t < mesh.TriangleCount(); ++t) {
+    const auto q = static_cast<size_t>(fc.face_patch[static_cast<size_t>(t)]);
+    per[q][static_cast<size_t>(truth[static_cast<size_t>(t)])] += areas(t);
+    pred[q][static_cast<size_t>(fc.face_class[static_cast<size_t>(t)])] += areas(t);
+    centre[q] +=
+        areas(t) * ((mesh.vertices.row(mesh.triangles(t, 0)) + mesh.vertices.row(mesh.triangles(t, 1)) +
+                     mesh.vertices.row(mesh.triangles(t, 2))) /
+                    3.0)
+                       .transpose();
+  }
+  for (size_t q = 0; q < per.size(); ++q) {
+    const double a = per[q][0] + per[q][1] + per[q][2];
+    if (a < 100) continue;
+    const Eigen::Vector3d c = centre[q] / a;
+    std::printf(
+        "    patch %3zu area %6.0f truth P/F/A %.2f %.2f %.2f  predicted %.2f %.2f %.2f  at %.0f %.0f %.0f\n",
+        q, a, per[q][0] / a, per[q][1] / a, per[q][2] / a, pred[q][0] / a, pred[q][1] / a, pred[q][2] / a,
+        c.x(), c.y(), c.z());
+  }
+}
+
 const pipeline::RegionSurface* LargestTibia(const pipeline::SegmentStageResult& seg) {
   const pipeline::RegionSurface* best = nullptr;
   for (const auto& r : seg.regions) {
@@ -114,7 +143,8 @@ int main(int argc, char** argv) {
                "intact tibia surface from the segment stage instead of the phantom's truth");
   app.add_flag("--features", features, "print per-class feature means on truth surfaces");
   bool intact_diagnostics = false, rim_diagnostics = false, patch_diagnostics = false;
-  app.add_flag("--patch-diagnostics", patch_diagnostics, "with --rim-diagnostics: per-patch truth and prediction");
+  app.add_flag("--patch-diagnostics", patch_diagnostics,
+               "per-patch truth and prediction (truth surfaces; with --rim-diagnostics the segmented ones)");
   app.add_flag("--rim-diagnostics", rim_diagnostics,
                "segmented fracture / periosteal recall by distance to the nearest face of another class");
   app.add_flag("--intact-diagnostics", intact_diagnostics,
@@ -124,6 +154,11 @@ int main(int argc, char** argv) {
   app.add_option("--prior-articular", copt.log_prior[2], "log prior of articular");
   app.add_option("--prior-fracture", copt.log_prior[1], "log prior of fracture");
   app.add_option("--purity", copt.vote.min_purity, "patch vote purity");
+  app.add_option(
+      "--min-region", copt.vote.min_region_mm2,
+      "a minority-class region of a voted patch at least this large (mm2) keeps its class; 0: none");
+  app.add_option("--continuations-only", copt.vote.continuations_only,
+                 "with --min-region: only regions that border a patch voted their class (true/false)");
   app.add_option("--smoothing", copt.smoothing_passes, "score smoothing passes");
   app.add_option("--curvature-radius", copt.partition.curvature.radius_mm, "partition curvature fit radius, mm");
   app.add_option("--min-patch", copt.partition.merging.min_patch_area_mm2, "smallest patch, mm2");
@@ -253,6 +288,7 @@ int main(int argc, char** argv) {
                   truth.id.c_str(), conf.Total(), fc.patch_count, fc.patches_voted, conf.Accuracy(),
                   conf.Recall(SurfaceClass::kPeriosteal), conf.Recall(SurfaceClass::kFracture),
                   conf.Recall(SurfaceClass::kArticular), pf, tf, 100 * err, checked ? "" : "  (< 200 mm2)");
+      if (patch_diagnostics && !rim_diagnostics) PrintPatchTruth(truth.fractured, fc, truth.face_class);
       if (features) {
         const auto prof = classify::SampleFaceProfiles(truth.fractured, pc->fractured_ct, copt.profile);
         const auto x = classify::ComputeProfileFeatures(prof.hu, copt.profile);

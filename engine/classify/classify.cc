@@ -295,7 +295,7 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
     const Eigen::VectorXd areas = FaceAreas(mesh);
     PatchVoteOptions vote = options.vote;
     if (w.coarse) vote.min_purity = options.coarse.vote_min_purity;
-    fc.patches_voted = VotePatches(fc.face_patch, fc.patch_count, areas, fc.face_class, vote);
+    fc.patches_voted = VotePatches(fc.face_patch, fc.patch_count, areas, fc.face_class, vote, &nb);
     fc.mean_edge_mm = w.partition.mean_edge_mm;
     fc.coarse = w.coarse;
     fc.rim_grown_mm2 = GrowFractureIntoRidges(nb, w.profiles.centroids, areas, w.partition.face_ridge,

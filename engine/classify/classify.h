@@ -120,7 +120,11 @@ struct ClassifyOptions {
   // neighbours. Valid range (0, inf).
   double max_log_ratio = 8.0;
   int smoothing_passes = 4;  // neighbour averaging passes, 0..50
-  PatchVoteOptions vote{.min_purity = 0.55};
+  // A voted patch keeps a minority region of 150 mm2 or more that continues
+  // a neighbour patch's class (decision 0073): bench_classify pipeline
+  // accuracy 0.9263 -> 0.9310, articular recall 0.844 -> 0.900; under noise
+  // x2 +150 HU 0.9149 -> 0.9249, articular 0.689 -> 0.856.
+  PatchVoteOptions vote{.min_purity = 0.55, .min_region_mm2 = 150.0, .continuations_only = true};
   // Settings for coarse surfaces (decision 0035): a surface extracted from
   // labels, smoothed and decimated (the pipeline's; mean edge ~1.2 mm on the
   // small phantom) has its edges rounded over 1-2 mm and lies a fraction of

@@ -27,8 +27,72 @@ void SmoothFaceScores(const partition::FaceNeighbours& nb, int passes, Eigen::Ma
   }
 }
 
+namespace {
+
+// Connected regions of faces sharing their patch and their class (edge
+// adjacency): region id per face and area per region.
+struct SameClassRegions {
+  std::vector<int> face_region;
+  std::vector<double> area;
+};
+
+SameClassRegions FindSameClassRegions(const std::vector<int>& face_patch, const Eigen::VectorXd& areas,
+                                      const std::vector<SurfaceClass>& face_class,
+                                      const partition::FaceNeighbours& nb) {
+  const size_t nf = face_patch.size();
+  SameClassRegions out;
+  out.face_region.assign(nf, -1);
+  std::vector<int> stack;
+  for (size_t seed = 0; seed < nf; ++seed) {
+    if (out.face_region[seed] >= 0) continue;
+    const int id = static_cast<int>(out.area.size());
+    out.area.push_back(0.0);
+    out.face_region[seed] = id;
+    stack.assign(1, static_cast<int>(seed));
+    while (!stack.empty()) {
+      const int f = stack.back();
+      stack.pop_back();
+      out.area.back() += areas(f);
+      for (int e = 0; e < 3; ++e) {
+        const int g = nb(f, e);
+        if (g < 0 || out.face_region[static_cast<size_t>(g)] >= 0) continue;
+        if (face_patch[static_cast<size_t>(g)] != face_patch[static_cast<size_t>(f)] ||
+            face_class[static_cast<size_t>(g)] != face_class[static_cast<size_t>(f)])
+          continue;
+        out.face_region[static_cast<size_t>(g)] = id;
+        stack.push_back(g);
+      }
+    }
+  }
+  return out;
+}
+
+// Per region: whether it borders a face of another patch voted its own
+// class (the region continues that patch's tissue across the patch border).
+std::vector<uint8_t> ContinuesANeighbourPatch(const SameClassRegions& regions,
+                                              const std::vector<int>& face_patch,
+                                              const std::vector<SurfaceClass>& face_class,
+                                              const std::vector<int>& winner,
+                                              const partition::FaceNeighbours& nb) {
+  std::vector<uint8_t> out(regions.area.size(), 0);
+  for (size_t f = 0; f < face_patch.size(); ++f) {
+    for (int e = 0; e < 3; ++e) {
+      const int g = nb(static_cast<Eigen::Index>(f), e);
+      if (g < 0 || face_patch[static_cast<size_t>(g)] == face_patch[f]) continue;
+      if (winner[static_cast<size_t>(face_patch[static_cast<size_t>(g)])] ==
+          static_cast<int>(face_class[f])) {
+        out[static_cast<size_t>(regions.face_region[f])] = 1;
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
 int VotePatches(const std::vector<int>& face_patch, int patch_count, const Eigen::VectorXd& areas,
-                std::vector<SurfaceClass>& face_class, const PatchVoteOptions& options) {
+                std::vector<SurfaceClass>& face_class, const PatchVoteOptions& options,
+                const partition::FaceNeighbours* neighbours) {
   std::vector<std::array<double, kSurfaceClassCount>> per(static_cast<size_t>(patch_count), {0.0, 0.0, 0.0});
   for (size_t f = 0; f < face_patch.size(); ++f) {
     per[static_cast<size_t>(face_patch[f])][static_cast<size_t>(face_class[f])] += areas(static_cast<Eigen::Index>(f));
@@ -47,9 +111,24 @@ int VotePatches(const std::vector<int>& face_patch, int patch_count, const Eigen
       ++voted;
     }
   }
+  // Minority regions that keep their class (PatchVoteOptions::min_region_mm2).
+  std::vector<uint8_t> keep;
+  SameClassRegions regions;
+  if (options.min_region_mm2 > 0.0 && neighbours != nullptr) {
+    regions = FindSameClassRegions(face_patch, areas, face_class, *neighbours);
+    keep.assign(regions.area.size(), 0);
+    const std::vector<uint8_t> continues =
+        options.continuations_only
+            ? ContinuesANeighbourPatch(regions, face_patch, face_class, winner, *neighbours)
+            : std::vector<uint8_t>(regions.area.size(), 1);
+    for (size_t r = 0; r < regions.area.size(); ++r)
+      keep[r] = regions.area[r] >= options.min_region_mm2 && continues[r];
+  }
   for (size_t f = 0; f < face_patch.size(); ++f) {
     const int w = winner[static_cast<size_t>(face_patch[f])];
-    if (w >= 0) face_class[f] = static_cast<SurfaceClass>(w);
+    if (w < 0) continue;
+    if (!keep.empty() && keep[static_cast<size_t>(regions.face_region[f])]) continue;
+    face_class[f] = static_cast<SurfaceClass>(w);
   }
   return voted;
 }

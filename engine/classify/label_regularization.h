@@ -26,12 +26,27 @@ struct PatchVoteOptions {
   // A patch takes its majority class when that class covers at least this
   // share of its area. Valid range (0.5, 1]; 1 disables whole-patch votes.
   double min_purity = 0.7;
+  // A connected region of a minority class inside a voted patch keeps its
+  // class when it covers at least this area (mm2); <= 0: the vote takes the
+  // whole patch. A ridge-bounded patch can still hold two tissues where a
+  // fracture surface meets the periosteum at a shallow angle (no ridge
+  // between them); the profiles then tell them apart over a region far
+  // larger than any cluster of single-face noise that survives smoothing.
+  double min_region_mm2 = 0.0;
+  // With min_region_mm2 > 0: keep only regions that border a face of
+  // another patch voted their class, i.e. that continue a neighbour's
+  // tissue across a patch border drawn where no ridge separated the two
+  // (an articular surface running smoothly into the metaphysis at the joint
+  // margin). An island of one class inside a patch of another is voted over.
+  bool continuations_only = false;
 };
 
-// face_class (#F, in/out), face_patch #F, face_areas #F. Returns how many
-// patches were voted whole.
+// face_class (#F, in/out), face_patch #F, face_areas #F; neighbours (edge
+// adjacency) is read only for options.min_region_mm2 > 0. Returns how many
+// patches were voted.
 int VotePatches(const std::vector<int>& face_patch, int patch_count, const Eigen::VectorXd& face_areas,
-                std::vector<SurfaceClass>& face_class, const PatchVoteOptions& options = {});
+                std::vector<SurfaceClass>& face_class, const PatchVoteOptions& options = {},
+                const partition::FaceNeighbours* neighbours = nullptr);
 
 // Rim growth (decision 0035): predicted fracture spreads into neighbouring
 // periosteal-predicted faces that lie on a ridge band (face_ridge #F), up to

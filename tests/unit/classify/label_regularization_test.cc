@@ -158,5 +158,61 @@ TEST(VotePatches, PurePatchTakesItsMajorityMixedPatchKeepsItsFaces) {
   EXPECT_EQ(cls[6], SurfaceClass::kArticular);  // 50 %: below purity, kept per face
 }
 
+TEST(VotePatches, AMinorityRegionContinuingANeighbourPatchKeepsItsClassAnIslandDoesNot) {
+  // 30 x 10 mm. Patch 0 (x < 10) is articular. Patch 1 (x >= 10) is mostly
+  // periosteal with two articular regions: a 40 mm2 band at 10 <= x < 14
+  // that borders patch 0 (the articular surface running on past a patch
+  // border where no ridge was) and a 16 mm2 island at 20 <= x < 24,
+  // 3 <= y < 7 that borders nothing articular. Patch 1 is 72 % periosteal.
+  const Mesh m = PlanarGrid(30, 10);
+  const Vertices c = Centroids(m);
+  const Eigen::VectorXd areas = FaceAreas(m);
+  const auto nb = partition::ComputeFaceNeighbours(m);
+  const int nf = m.TriangleCount();
+  std::vector<int> patch(static_cast<size_t>(nf));
+  std::vector<SurfaceClass> start(static_cast<size_t>(nf), SurfaceClass::kPeriosteal);
+  const auto in_band = [&](int f) { return c(f, 0) >= 10 && c(f, 0) < 14; };
+  const auto in_island = [&](int f) { return c(f, 0) >= 20 && c(f, 0) < 24 && c(f, 1) >= 3 && c(f, 1) < 7; };
+  for (int f = 0; f < nf; ++f) {
+    patch[static_cast<size_t>(f)] = c(f, 0) < 10 ? 0 : 1;
+    if (c(f, 0) < 10 || in_band(f) || in_island(f)) start[static_cast<size_t>(f)] = SurfaceClass::kArticular;
+  }
+  const auto vote = [&](const PatchVoteOptions& options) {
+    std::vector<SurfaceClass> cls = start;
+    EXPECT_EQ(VotePatches(patch, 2, areas, cls, options, &nb), 2);
+    return cls;
+  };
+  const auto count = [&](const std::vector<SurfaceClass>& cls, const auto& where) {
+    int n = 0;
+    for (int f = 0; f < nf; ++f) n += where(f) && cls[static_cast<size_t>(f)] == SurfaceClass::kArticular;
+    return n;
+  };
+  const auto band_faces = count(start, in_band), island_faces = count(start, in_island);
+  ASSERT_EQ(band_faces, 80);
+  ASSERT_EQ(island_faces, 32);
+
+  // Continuations only: the band stays articular, the island is voted over.
+  auto cls = vote({.min_purity = 0.7, .min_region_mm2 = 10.0, .continuations_only = true});
+  EXPECT_EQ(count(cls, in_band), band_faces);
+  EXPECT_EQ(count(cls, in_island), 0);
+  // Every region of the size kept: both stay.
+  cls = vote({.min_purity = 0.7, .min_region_mm2 = 10.0, .continuations_only = false});
+  EXPECT_EQ(count(cls, in_band), band_faces);
+  EXPECT_EQ(count(cls, in_island), island_faces);
+  // A floor above the band's area, or no neighbours given: the whole patch is voted.
+  cls = vote({.min_purity = 0.7, .min_region_mm2 = 50.0, .continuations_only = true});
+  EXPECT_EQ(count(cls, in_band), 0);
+  std::vector<SurfaceClass> plain = start;
+  VotePatches(patch, 2, areas, plain,
+              {.min_purity = 0.7, .min_region_mm2 = 10.0, .continuations_only = true});
+  EXPECT_EQ(count(plain, in_band), 0);
+  // Patch 0 is untouched throughout.
+  for (int f = 0; f < nf; ++f) {
+    if (patch[static_cast<size_t>(f)] == 0) {
+      EXPECT_EQ(cls[static_cast<size_t>(f)], SurfaceClass::kArticular);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace fracrecon::classify
