@@ -88,6 +88,11 @@ void CheckCase(uint64_t seed) {
 
 TEST(PhantomAccuracy, Seed8) { CheckCase(8); }
 TEST(PhantomAccuracy, Seed10) { CheckCase(10); }
+// Seed 3's F2 has a fracture face that meets the periosteum with no ridge
+// between them, inside one 3353 mm2 patch (62 % periosteal): before decision
+// 0073 the patch vote made it all periosteal (F2 fracture -61 %, the case's
+// -19 %).
+TEST(PhantomAccuracy, Seed3FractureFaceSharingAPatchWithThePeriosteum) { CheckCase(3); }
 
 }  // namespace
 }  // namespace fracrecon::classify
