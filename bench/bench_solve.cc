@@ -463,6 +463,26 @@ int SolveTruth(const std::filesystem::path& case_dir, const std::filesystem::pat
   return 0;
 }
 
+// The synthetic mode's positional arguments: a whole number within
+// [lo, hi], or nullopt after saying which argument is wrong (a flag such as
+// --help, or --resolve with too few paths, lands here too).
+std::optional<int> PositionalInt(const char* text, const char* name, int lo, int hi) {
+  char* end = nullptr;
+  const long v = std::strtol(text, &end, 10);
+  if (end == text || *end != '\0' || v < lo || v > hi) {
+    std::fprintf(stderr,
+                 "bench_solve: %s must be a whole number in [%d, %d], got '%s'\n"
+                 "usage: bench_solve [subdivisions=5] [seeds=5] [pieces=5] [ambiguity_ratio] [validation=1] "
+                 "[retry_within=1] [assembly_check=1]\n"
+                 "       bench_solve --resolve CASE_DIR RESULT_DIR OUT_DIR [flags]\n"
+                 "       bench_solve --truth CASE_DIR INTACT_STL [flags]\n"
+                 "(the flags are listed at the top of bench/bench_solve.cc)\n",
+                 name, lo, hi, text);
+    return std::nullopt;
+  }
+  return static_cast<int>(v);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -521,9 +541,10 @@ int main(int argc, char** argv) {
     }
     return resolve ? Resolve(argv[2], argv[3], argv[4], flags) : SolveTruth(argv[2], argv[3], flags);
   }
-  const int subdivisions = argc > 1 ? std::atoi(argv[1]) : 5;
-  const int seeds = argc > 2 ? std::atoi(argv[2]) : 5;
-  const int pieces = argc > 3 ? std::atoi(argv[3]) : 5;
+  const auto subdivisions = argc > 1 ? PositionalInt(argv[1], "subdivisions", 1, 8) : 5;
+  const auto seeds = argc > 2 ? PositionalInt(argv[2], "seeds", 1, 1000) : 5;
+  const auto pieces = argc > 3 ? PositionalInt(argv[3], "pieces", 2, 20) : 5;
+  if (!subdivisions || !seeds || !pieces) return 2;
   solve::SolveOptions options;
   if (argc > 4) {
     const double ratio = std::atof(argv[4]);
@@ -537,9 +558,9 @@ int main(int argc, char** argv) {
   if (argc > 6 && std::atoi(argv[6]) == 0) options.retry_within_ambiguous_poses = false;
   if (argc > 7 && std::atoi(argv[7]) == 0) options.require_connected = false;
   int ambiguous_all = 0;
-  const Mesh bone = testing::MakeSyntheticBone(subdivisions);
+  const Mesh bone = testing::MakeSyntheticBone(*subdivisions);
   std::printf("template: %d vertices, γ = %.3f mm; %d pieces; %d seeds\n", bone.VertexCount(),
-              solve::MeanEdgeLength(bone), pieces, seeds);
+              solve::MeanEdgeLength(bone), *pieces, *seeds);
   for (const bool deformed : {false, true}) {
     std::printf("\n%s template\n", deformed ? "deformed (0.6 mm) + noisy (0.3 mm)" : "exact-mirror");
     std::printf("%4s %8s %8s %8s %8s %8s %8s | %6s %9s %9s %9s %9s\n", "seed", "templ_s", "frag_s", "align_s",
@@ -547,8 +568,8 @@ int main(int argc, char** argv) {
     int placed_all = 0, total_all = 0, wrong_all = 0, within1_all = 0, within2_all = 0, validated_all = 0;
     double matching_s = 0.0;
     int matching_n = 0, spin_images = 0;
-    for (int s = 1; s <= seeds; ++s) {
-      const auto c = testing::CutSyntheticBone(bone, pieces, 100 + s);
+    for (int s = 1; s <= *seeds; ++s) {
+      const auto c = testing::CutSyntheticBone(bone, *pieces, 100 + s);
       const Mesh intact = deformed ? testing::MakeIntact(bone, 200 + s, 0.6, 0.3) : testing::MakeIntact(bone, 200 + s);
       const auto r = solve::Solve(testing::MakeSolveInput(c, intact, s), options);
       if (!r.ok()) {
