@@ -5,6 +5,8 @@
 // class (the paper's assumption: a patch bounded by ridges is one tissue)
 // takes that class whole; a mixed patch (its ridges leaked) keeps its
 // per-face classes, so a leak costs accuracy locally instead of everywhere.
+// Optionally a voted patch keeps a large minority region that continues a
+// neighbour patch's class (PatchVoteOptions::min_region_mm2, decision 0073).
 #pragma once
 
 #include <cstdint>
@@ -30,8 +32,9 @@ struct PatchVoteOptions {
   // class when it covers at least this area (mm2); <= 0: the vote takes the
   // whole patch. A ridge-bounded patch can still hold two tissues where a
   // fracture surface meets the periosteum at a shallow angle (no ridge
-  // between them); the profiles then tell them apart over a region far
-  // larger than any cluster of single-face noise that survives smoothing.
+  // between them). Alone, this keeps many wrong islands too (predicted
+  // articular on thick shaft cortex; decision 0073), hence
+  // continuations_only.
   double min_region_mm2 = 0.0;
   // With min_region_mm2 > 0: keep only regions that border a face of
   // another patch voted their class, i.e. that continue a neighbour's
