@@ -86,17 +86,23 @@ std::vector<int> IntactSurfaceTruth(const phantom::PhantomCase& pc, const Mesh& 
   return out;
 }
 
-// --patch-diagnostics on truth surfaces: each patch of 100 mm2 or more with
-// its true class mix, its predicted mix and its area-weighted centre.
-void PrintPatchTruth(const Mesh& mesh, const classify::FragmentClasses& fc, const std::vector<int>& truth) {
+// --patch-diagnostics: each patch of 100 mm2 or more with its true class
+// mix (truth -1: no truth face near; counted in the area only), its
+// predicted mix, its area-weighted centre and, given face_ridge, its share
+// of ridge-band faces. label names the surface ("F2", "surface 0").
+void PrintPatchTruth(const std::string& label, const Mesh& mesh, const classify::FragmentClasses& fc,
+                     const std::vector<int>& truth, const std::vector<uint8_t>* face_ridge = nullptr) {
   const Eigen::VectorXd areas = FaceAreas(mesh);
   std::vector<std::array<double, 3>> per(static_cast<size_t>(fc.patch_count), {0, 0, 0});
   std::vector<std::array<double, 3>> pred = per;
+  std::vector<double> ridge(per.size(), 0.0);
   std::vector<Eigen::Vector3d> centre(per.size(), Eigen::Vector3d::Zero());
   for (int t = 0; t < mesh.TriangleCount(); ++t) {
-    const auto q = static_cast<size_t>(fc.face_patch[static_cast<size_t>(t)]);
-    per[q][static_cast<size_t>(truth[static_cast<size_t>(t)])] += areas(t);
-    pred[q][static_cast<size_t>(fc.face_class[static_cast<size_t>(t)])] += areas(t);
+    const auto f = static_cast<size_t>(t);
+    const auto q = static_cast<size_t>(fc.face_patch[f]);
+    if (truth[f] >= 0) per[q][static_cast<size_t>(truth[f])] += areas(t);
+    pred[q][static_cast<size_t>(fc.face_class[f])] += areas(t);
+    if (face_ridge != nullptr) ridge[q] += areas(t) * (*face_ridge)[f];
     centre[q] +=
         areas(t) * ((mesh.vertices.row(mesh.triangles(t, 0)) + mesh.vertices.row(mesh.triangles(t, 1)) +
                      mesh.vertices.row(mesh.triangles(t, 2))) /
@@ -104,13 +110,16 @@ void PrintPatchTruth(const Mesh& mesh, const classify::FragmentClasses& fc, cons
                        .transpose();
   }
   for (size_t q = 0; q < per.size(); ++q) {
-    const double a = per[q][0] + per[q][1] + per[q][2];
+    const double a = pred[q][0] + pred[q][1] + pred[q][2];
     if (a < 100) continue;
     const Eigen::Vector3d c = centre[q] / a;
     std::printf(
-        "    patch %3zu area %6.0f truth P/F/A %.2f %.2f %.2f  predicted %.2f %.2f %.2f  at %.0f %.0f %.0f\n",
-        q, a, per[q][0] / a, per[q][1] / a, per[q][2] / a, pred[q][0] / a, pred[q][1] / a, pred[q][2] / a,
-        c.x(), c.y(), c.z());
+        "    %s patch %3zu area %6.0f truth P/F/A %.2f %.2f %.2f  predicted %.2f %.2f %.2f  at %.0f %.0f "
+        "%.0f",
+        label.c_str(), q, a, per[q][0] / a, per[q][1] / a, per[q][2] / a, pred[q][0] / a, pred[q][1] / a,
+        pred[q][2] / a, c.x(), c.y(), c.z());
+    if (face_ridge != nullptr) std::printf("  ridge %.2f", ridge[q] / a);
+    std::printf("\n");
   }
 }
 
@@ -288,7 +297,8 @@ int main(int argc, char** argv) {
                   truth.id.c_str(), conf.Total(), fc.patch_count, fc.patches_voted, conf.Accuracy(),
                   conf.Recall(SurfaceClass::kPeriosteal), conf.Recall(SurfaceClass::kFracture),
                   conf.Recall(SurfaceClass::kArticular), pf, tf, 100 * err, checked ? "" : "  (< 200 mm2)");
-      if (patch_diagnostics && !rim_diagnostics) PrintPatchTruth(truth.fractured, fc, truth.face_class);
+      if (patch_diagnostics && !rim_diagnostics)
+        PrintPatchTruth(truth.id, truth.fractured, fc, truth.face_class);
       if (features) {
         const auto prof = classify::SampleFaceProfiles(truth.fractured, pc->fractured_ct, copt.profile);
         const auto x = classify::ComputeProfileFeatures(prof.hu, copt.profile);
@@ -407,20 +417,8 @@ int main(int argc, char** argv) {
                   areas(t);
           }
           if (patch_diagnostics) {
-            std::vector<std::array<double, 3>> pred(per.size(), {0, 0, 0});
-            std::vector<double> ridge(per.size(), 0.0);
-            for (int t = 0; t < m.TriangleCount(); ++t) {
-              const size_t q = static_cast<size_t>(fp[static_cast<size_t>(t)]);
-              pred[q][static_cast<size_t>(sres->fragments[i].face_class[static_cast<size_t>(t)])] += areas(t);
-              if (!seg_partitions.empty()) ridge[q] += areas(t) * seg_partitions[i].face_ridge[static_cast<size_t>(t)];
-            }
-            for (size_t q = 0; q < per.size(); ++q) {
-              const double a = pred[q][0] + pred[q][1] + pred[q][2];
-              if (a < 100) continue;
-              std::printf("    surface %zu patch %3zu area %6.0f truth P/F/A %.2f %.2f %.2f  predicted %.2f %.2f %.2f  ridge %.2f\n",
-                          i, q, a, per[q][0] / a, per[q][1] / a, per[q][2] / a, pred[q][0] / a, pred[q][1] / a,
-                          pred[q][2] / a, ridge[q] / a);
-            }
+            PrintPatchTruth("surface " + std::to_string(i), m, sres->fragments[i], truth,
+                            seg_partitions.empty() ? nullptr : &seg_partitions[i].face_ridge);
           }
           for (const auto& a : per) {
             oracle_right += std::max({a[0], a[1], a[2]});

@@ -120,9 +120,10 @@ int VotePatches(const std::vector<int>& face_patch, int patch_count, const Eigen
     const std::vector<uint8_t> continues =
         options.continuations_only
             ? ContinuesANeighbourPatch(regions, face_patch, face_class, winner, *neighbours)
-            : std::vector<uint8_t>(regions.area.size(), 1);
-    for (size_t r = 0; r < regions.area.size(); ++r)
-      keep[r] = regions.area[r] >= options.min_region_mm2 && continues[r];
+            : std::vector<uint8_t>{};
+    for (size_t r = 0; r < regions.area.size(); ++r) {
+      keep[r] = regions.area[r] >= options.min_region_mm2 && (continues.empty() || continues[r]);
+    }
   }
   for (size_t f = 0; f < face_patch.size(); ++f) {
     const int w = winner[static_cast<size_t>(face_patch[f])];
