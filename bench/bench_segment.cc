@@ -337,6 +337,9 @@ int main(int argc, char** argv) {
   app.add_flag("--verbose", g_verbose, "phantom mode: print levels and what each region holds");
   app.add_flag("!--no-gaps", g_options.segment.split_at_gaps, "SegmentOptions::split_at_gaps off");
   app.add_flag("!--no-boundary-grow", g_options.segment.boundary_grow, "SegmentOptions::boundary_grow off");
+  app.add_flag(
+      "!--no-thin-cortex", g_options.segment.boundary_thin_cortex,
+      "SegmentOptions::boundary_thin_cortex off (labels and snapped surfaces at half the blurred peak)");
   app.add_flag("!--no-snap", g_options.snap_to_edges, "SegmentStageOptions::snap_to_edges off");
   std::vector<std::string> only;
   app.add_option("--only", only, "with --fracsegnet: only these crops, e.g. 002_LI");

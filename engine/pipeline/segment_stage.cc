@@ -30,13 +30,15 @@ Result<SegmentStageResult> RunSegmentStage(const Volume& ct, const SegmentStageO
   const auto& regions = out.segmentation.regions;
   std::vector<Result<surface::LabelSurface>> surfaces(regions.size(), MakeError(ErrorCode::kInternal, "not run"));
   const Progress surface_progress = progress.Sub(0.6, 1.0);
+  // The surfaces' edges follow the same boundary model as the labels'.
+  EdgeModel edges = segment::EdgeModelOf(out.segmentation.levels, options.segment.boundary_level_fraction);
+  if (!options.segment.boundary_thin_cortex) edges.dense_cortex_hu = 0;
   tbb::parallel_for(size_t{0}, regions.size(), [&](size_t r) {
     const auto label = static_cast<uint16_t>(regions[r].label);
     surfaces[r] = surface::ExtractLabelSurface(out.segmentation.labels, label, options.surface);
     if (!surfaces[r].ok() || !options.snap_to_edges) return;
     surface::LabelSurface& s = *surfaces[r];
-    surface::SnapToEdges(s.mesh, ct, out.segmentation.labels, label, out.segmentation.levels.soft_tissue_hu,
-                         options.snap);
+    surface::SnapToEdges(s.mesh, ct, out.segmentation.labels, label, edges, options.snap);
     s.volume_mm3 = SignedVolume(s.mesh);
     s.area_mm2 = SurfaceArea(s.mesh);
   });
@@ -102,7 +104,9 @@ Status WriteSegmentStage(const SegmentStageResult& result, const Volume& ct, con
        {{"soft_tissue", levels.soft_tissue_hu},
         {"soft_tissue_sigma", levels.soft_tissue_sigma_hu},
         {"bone_threshold", levels.bone_threshold_hu},
-        {"cortical_threshold", levels.cortical_threshold_hu}}},
+        {"cortical_threshold", levels.cortical_threshold_hu},
+        {"dense_cortex", levels.dense_cortex_hu},
+        {"masked_background", levels.masked_background}}},
       {"seeds", result.segmentation.seeds},
       {"merges", result.segmentation.merges},
       {"dropped_specks", result.segmentation.dropped_specks},

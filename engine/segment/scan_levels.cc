@@ -113,7 +113,40 @@ Result<ScanLevels> EstimateScanLevels(const FloatVolume& smoothed, const ScanLev
   const double otsu = HuOf(OtsuBin(h, bone_bin));
   levels.cortical_threshold_hu = std::clamp(otsu, levels.soft_tissue_hu + options.min_cortical_contrast_hu,
                                             levels.soft_tissue_hu + options.max_cortical_contrast_hu);
+  // Dense cortex: the percentile over [cortical threshold, soft + max bone
+  // contrast]. No voxel there (a scan without cortex): the threshold itself,
+  // which leaves the boundary at the plain half maximum for any dense peak.
+  const int cortical_bin = BinOf(levels.cortical_threshold_hu);
+  const int metal_bin = BinOf(levels.soft_tissue_hu + options.max_bone_contrast_hu);
+  double dense_total = 0;
+  for (int b = cortical_bin; b <= metal_bin; ++b) dense_total += h[static_cast<size_t>(b)];
+  levels.dense_cortex_hu = levels.cortical_threshold_hu;
+  if (dense_total > 0) {
+    const double wanted = std::clamp(options.dense_cortex_percentile, 0.0, 100.0) / 100.0 * dense_total;
+    double running = 0;
+    for (int b = cortical_bin; b <= metal_bin; ++b) {
+      running += h[static_cast<size_t>(b)];
+      if (running >= wanted) {
+        levels.dense_cortex_hu = HuOf(b);
+        break;
+      }
+    }
+  }
   return levels;
+}
+
+bool MaskedBackground(const Volume& ct) {
+  if (ct.voxels.empty()) return false;
+  // The fill is wherever the bone is not, so the first voxel (a corner)
+  // holds it.
+  const int16_t fill = ct.voxels.front();
+  if (fill < -250 || fill > 250) return false;  // the soft-tissue window of EstimateScanLevels
+  const auto count = std::count(ct.voxels.begin(), ct.voxels.end(), fill);
+  return static_cast<double>(count) >= 0.25 * static_cast<double>(ct.voxels.size());
+}
+
+EdgeModel EdgeModelOf(const ScanLevels& levels, double fraction) {
+  return EdgeModel{levels.soft_tissue_hu, levels.masked_background ? 0.0 : levels.dense_cortex_hu, fraction};
 }
 
 }  // namespace fracrecon::segment

@@ -13,6 +13,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "engine/core/edge_level.h"
 #include "engine/core/voxel_sampling.h"
 #include "engine/segment/image_filters.h"
 
@@ -388,10 +389,15 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
 // touching two labels stays background (the contact between touching
 // fragments has no edge to find).
 //
+// With `thin_cortex`, the level is the thin-layer model's (edge_level.h):
+// a cortex thinner than the blur peaks below its density, and half of that
+// peak lies 0.3-0.6 mm outside it (decision 0074).
+//
 // Returns the voxels changed. Each pass judges every boundary voxel on the
 // labels as they were at its start: parallel (TBB) over slices, then applied.
 int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const ScanLevels& levels, int passes,
-                       double reach_mm, double level_fraction, bool grow) {
+                       double reach_mm, double level_fraction, bool grow, bool thin_cortex) {
+  const EdgeModel model = EdgeModelOf(levels, level_fraction);
   const Eigen::Vector3i n = labels.geometry.size;
   const Eigen::Vector3d spacing = labels.geometry.spacing_mm;
   const double step_mm = 0.25 * spacing.minCoeff();
@@ -415,13 +421,26 @@ int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const S
     const double inward_norm = inward.norm();
     if (!(inward_norm > 0)) return std::numeric_limits<double>::quiet_NaN();
     const Eigen::Vector3d step_index = (inward / inward_norm * step_mm).cwiseQuotient(spacing);
-    float peak = smoothed.at(i, j, k);
+    // The peak, and the lowest value beyond it (the interior behind a thin
+    // cortex; the peak itself on a plateau). The interior is read up to twice
+    // the reach, while the samples stay in the label: within one reach the
+    // thin cortex's blur still lifts it, and the model then under-corrects
+    // (the thin block of the unit test came out 5.6 % large, not 1 %).
+    float peak = smoothed.at(i, j, k), interior = peak;
     Eigen::Vector3d at(i, j, k);
-    for (int s = 0; s < steps; ++s) {
+    for (int s = 0; s < 2 * steps; ++s) {
       at += step_index;
-      peak = std::max(peak, static_cast<float>(SampleTrilinearAtIndex(smoothed, at)));
+      if (s >= steps) {
+        const Eigen::Vector3i v = (at.array() + 0.5).floor().cast<int>();
+        if ((v.array() < 0).any() || (v.array() >= n.array()).any() || labels.at(v.x(), v.y(), v.z()) != l)
+          break;
+      }
+      const auto hu = static_cast<float>(SampleTrilinearAtIndex(smoothed, at));
+      if (s < steps && hu > peak) peak = interior = hu;
+      interior = std::min(interior, hu);
     }
-    return levels.soft_tissue_hu + level_fraction * (peak - levels.soft_tissue_hu);
+    return thin_cortex ? EdgeLevel(model, peak, interior)
+                       : levels.soft_tissue_hu + level_fraction * (peak - levels.soft_tissue_hu);
   };
   int64_t changed_total = 0;
   for (int pass = 0; pass < passes; ++pass) {
@@ -533,6 +552,7 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
   progress.Report(0.1, "scan levels");
   FRACRECON_ASSIGN_OR_RETURN(result.levels, EstimateScanLevels(smoothed, options.levels));
+  result.levels.masked_background = MaskedBackground(ct);
   const ScanLevels& levels = result.levels;
 
   // Candidate bone: probability >= 1 - sensitivity, i.e. HU above the
@@ -674,7 +694,7 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options, label_count);
   finish_step("merge");
   RefineBoundary(labels, smoothed, levels, options.boundary_passes, options.boundary_reach_mm,
-                 options.boundary_level_fraction, options.boundary_grow);
+                 options.boundary_level_fraction, options.boundary_grow, options.boundary_thin_cortex);
   finish_step("refine");
   progress.Report(0.8, "labelling bones");
 

@@ -72,12 +72,17 @@ struct SegmentOptions {
   double boundary_reach_mm = 1.6;
   // Where between soft tissue and that level the boundary lies, in (0, 1):
   // 0.5, the partial-volume midpoint of an edge thick against the blur (a
-  // thinner cortex comes out thick at 0.5; decision 0053).
+  // thinner cortex comes out thick at 0.5, decision 0053, unless
+  // boundary_thin_cortex below corrects it).
   double boundary_level_fraction = 0.5;
   // The refinement also adds background voxels at or above the half level
   // (beside one label only), so the boundary follows the profile both ways
   // (decision 0071).
   bool boundary_grow = true;
+  // A thin cortex's level comes from the thin-layer model (edge_level.h,
+  // decision 0074), not half of its blurred peak, which lies outside the
+  // true edge.
+  bool boundary_thin_cortex = true;
   // Bone labelling: a region touching the proximal end of the field of view
   // is a shaft (tibia, or fibula for the thinner one).
   bool label_bones = true;

@@ -26,8 +26,8 @@ enum class Outcome { kMoved, kContact, kNoEdge };
 // The signed distance along the outward normal to the profile's half-level
 // crossing nearest the vertex, or kNoEdge / kContact.
 Outcome FindCrossing(const Eigen::Vector3d& p, const Eigen::Vector3d& normal, const Volume& ct,
-                     const LabelVolume& labels, uint16_t label, double soft_hu, const EdgeSnapOptions& options,
-                     double step_mm, double& shift_mm) {
+                     const LabelVolume& labels, uint16_t label, const EdgeModel& edges,
+                     const EdgeSnapOptions& options, double step_mm, double& shift_mm) {
   // Just outside lies another label: a contact, not an edge.
   const double voxel_mm = ct.geometry.spacing_mm.minCoeff();
   for (double t = 0.5; t <= 1.51; t += 0.5) {  // half a voxel to a voxel and a half out
@@ -38,9 +38,15 @@ Outcome FindCrossing(const Eigen::Vector3d& p, const Eigen::Vector3d& normal, co
   const int outer = static_cast<int>(std::ceil(options.max_shift_mm / step_mm));
   std::vector<double> profile(static_cast<size_t>(inner + outer + 1));
   for (int s = -inner; s <= outer; ++s) profile[static_cast<size_t>(s + inner)] = SampleTrilinear(ct, p + s * step_mm * normal);
-  double peak = soft_hu;
-  for (int s = -inner; s <= 0; ++s) peak = std::max(peak, profile[static_cast<size_t>(s + inner)]);
-  const double level = soft_hu + options.level_fraction * (peak - soft_hu);
+  // The peak inward of the vertex, and the lowest value deeper than it (the
+  // interior behind a thin cortex; edge_level.h).
+  double peak = edges.soft_tissue_hu, interior = peak;
+  for (int s = 0; s >= -inner; --s) {
+    const double hu = profile[static_cast<size_t>(s + inner)];
+    if (hu > peak) peak = interior = hu;
+    interior = std::min(interior, hu);
+  }
+  const double level = EdgeLevel(edges, peak, interior);
   // Outward crossings (inside >= level, next sample outward < level) within
   // max_shift_mm; the nearest to the vertex wins.
   bool found = false;
@@ -60,7 +66,7 @@ Outcome FindCrossing(const Eigen::Vector3d& p, const Eigen::Vector3d& normal, co
 }  // namespace
 
 EdgeSnapReport SnapToEdges(Mesh& mesh, const Volume& ct, const LabelVolume& labels, uint16_t label,
-                           double soft_tissue_hu, const EdgeSnapOptions& options) {
+                           const EdgeModel& edges, const EdgeSnapOptions& options) {
   EdgeSnapReport report;
   const int nv = mesh.VertexCount();
   if (nv == 0) return report;
@@ -76,7 +82,7 @@ EdgeSnapReport SnapToEdges(Mesh& mesh, const Volume& ct, const LabelVolume& labe
       if (!(normal.squaredNorm() > 0.5)) continue;
       double s = 0;
       outcome[static_cast<size_t>(v)] =
-          FindCrossing(p, normal, ct, labels, label, soft_tissue_hu, options, step_mm, s);
+          FindCrossing(p, normal, ct, labels, label, edges, options, step_mm, s);
       if (outcome[static_cast<size_t>(v)] == Outcome::kMoved) shift[static_cast<size_t>(v)] = s;
     }
   });

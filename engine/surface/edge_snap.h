@@ -4,7 +4,8 @@
 // its vertices sit on voxel faces (smoothed), up to half a voxel from the
 // true bone boundary. The CT itself knows better: across a bone surface the
 // intensity rises from soft tissue to the bone's level, and the true
-// boundary lies where it crosses halfway (the partial-volume midpoint). Each
+// boundary lies where it crosses halfway (the partial-volume midpoint; for a
+// cortex thinner than the blur, the level of core/edge_level.h). Each
 // vertex is moved along its normal to that crossing, the moves are smoothed
 // over the mesh (the crossing of one noisy profile wanders), and vertices
 // facing another label (a contact between touching fragments, where there is
@@ -13,6 +14,7 @@
 
 #include <cstdint>
 
+#include "engine/core/edge_level.h"
 #include "engine/core/mesh.h"
 #include "engine/core/volume.h"
 
@@ -26,9 +28,6 @@ struct EdgeSnapOptions {
   // two blur sigmas, where a blurred step reaches its plateau (the same
   // reach as the segmentation's boundary refinement).
   double reach_mm = 1.6;
-  // Level between soft tissue and the bone's level at which the boundary
-  // lies, in (0, 1): 0.5, the partial-volume midpoint.
-  double level_fraction = 0.5;
   // Passes of averaging each vertex's move with its neighbours' moves.
   int smoothing_passes = 2;
 };
@@ -42,9 +41,11 @@ struct EdgeSnapReport {
 
 // Moves the vertices of `mesh` (the surface of `label` in `labels`, LPS mm,
 // outward vertex normals filled) to the CT's half-level crossing along their
-// normals; soft_tissue_hu is the scan's soft-tissue level. Normals are
+// normals; `edges` holds the scan's soft-tissue and dense-cortex levels and
+// the edge fraction (edge_level.h: a thin cortex's edge is not at half its
+// blurred peak; dense_cortex_hu 0 = the plain fraction). Normals are
 // recomputed. The labels must share the CT's grid.
 EdgeSnapReport SnapToEdges(Mesh& mesh, const Volume& ct, const LabelVolume& labels, uint16_t label,
-                           double soft_tissue_hu, const EdgeSnapOptions& options = {});
+                           const EdgeModel& edges, const EdgeSnapOptions& options = {});
 
 }  // namespace fracrecon::surface

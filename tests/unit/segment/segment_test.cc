@@ -134,7 +134,11 @@ TEST(Segment, ScanLevelsFollowTheScan) {
 // (4³ samples per voxel), a 0.6 mm Gaussian point spread and 25 HU noise on
 // 0.8 mm voxels, like a clinical scan of a displaced fragment. Truth: voxel
 // centres inside the block.
-Scene MakeBlockWithFractureFace(uint64_t seed) {
+// A cortical block (1.5 mm cortex, or thin_cortex_mm on its +-y and +-z
+// faces with a 4.5 mm -x face as the scan's thick-cortex reference, a shaft's) whose +x
+// face is bare cancellous bone, rendered with partial volume, blurred
+// (sigma 0.6 mm) and noisy (25 HU).
+Scene MakeBlockWithFractureFace(uint64_t seed, double thin_cortex_mm = 0) {
   ImageGeometry g;
   g.size = {48, 44, 40};
   g.spacing_mm = {0.8, 0.8, 0.8};
@@ -145,8 +149,12 @@ Scene MakeBlockWithFractureFace(uint64_t seed) {
   auto material_hu = [&](const Eigen::Vector3d& p) {
     const Eigen::Vector3d d = half_extent - p.cwiseAbs();  // depth below each face pair
     if ((d.array() < 0).any()) return 40.0;                // soft tissue
-    const double cortex_depth = std::min({p.x() < 0 ? d.x() : 1e9, d.y(), d.z()});  // +x face bare
-    return cortex_depth < 1.5 ? 1600.0 : 260.0;
+    if (thin_cortex_mm <= 0) {
+      const double cortex_depth = std::min({p.x() < 0 ? d.x() : 1e9, d.y(), d.z()});  // +x face bare
+      return cortex_depth < 1.5 ? 1600.0 : 260.0;
+    }
+    const bool cortex = (p.x() < 0 && d.x() < 4.5) || std::min(d.y(), d.z()) < thin_cortex_mm;
+    return cortex ? 1600.0 : 260.0;
   };
   for (int k = 0; k < g.size.z(); ++k)
     for (int j = 0; j < g.size.y(); ++j)
@@ -214,6 +222,44 @@ TEST(Segment, BoundaryFollowsBothCortexAndExposedCancellousBone) {
   EXPECT_LT(volume_ratio, 1.13) << labelled << " of " << truth_voxels;
 }
 
+// A cortex thinner than the blur (0.8 mm under ~0.8 mm sigma, the distal
+// tibia's) peaks at ~40 % of its density; half of that peak lies ~0.5 mm
+// outside it, and the block came out 14 % large. The thin-layer model
+// (decision 0074) puts the boundary back on the face, and leaves the bare
+// cancellous face (a step, not a layer) where it was.
+TEST(Segment, BoundaryOfAThinCortexIsNotHalfItsBlurredPeak) {
+  const Scene scene = MakeBlockWithFractureFace(7, 0.8);
+  SegmentOptions options;
+  options.label_bones = false;
+  for (const bool thin : {false, true}) {
+    options.boundary_thin_cortex = thin;
+    const auto r = Segment(scene.ct, options);
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    ASSERT_EQ(r->regions.size(), 1u);
+    const int label = r->regions[0].label;
+    int64_t truth_voxels = 0, labelled = 0;
+    for (size_t v = 0; v < scene.truth.voxels.size(); ++v) {
+      truth_voxels += scene.truth.voxels[v] == 1;
+      labelled += r->labels.voxels[v] == label;
+    }
+    const double volume_ratio = static_cast<double>(labelled) / static_cast<double>(truth_voxels);
+    const double dice = Dice(r->labels, label, scene.truth, 1);
+    SCOPED_TRACE(testing::Message() << "thin-layer model " << thin << ": volume ratio " << volume_ratio
+                                    << ", Dice " << dice << ", dense cortex " << r->levels.dense_cortex_hu
+                                    << " HU");
+    if (thin) {
+      // 1.041 and 0.970 when written (the half maximum: 1.139 and 0.928);
+      // the rest of the excess sits at the block's edges and corners.
+      EXPECT_GT(volume_ratio, 0.98);
+      EXPECT_LT(volume_ratio, 1.05);
+      EXPECT_GT(dice, 0.96);
+      EXPECT_GT(FractureFaceKept(scene, r->labels, label), 0.9);
+    } else {
+      EXPECT_GT(volume_ratio, 1.06);  // the bias the model removes
+    }
+  }
+}
+
 // A bone threshold above the cancellous face's half level (as soft tissue +
 // 4 sigma is under twice the noise: decision 0071) grows the label short of
 // the face; the refinement, judging background voxels on the same inward
@@ -236,6 +282,23 @@ TEST(Segment, BoundaryGrowsBackAFractureFaceBelowTheBoneThreshold) {
       EXPECT_LT(kept, 0.8);  // 0.545 when written
     }
   }
+}
+
+// A bone-masked scan (one fill value outside the bone) is recognised, and
+// a real one, with noise everywhere and air around, is not.
+TEST(Segment, MaskedBackgroundIsRecognised) {
+  Scene scene = MakeBlockWithFractureFace(7);
+  EXPECT_FALSE(MaskedBackground(scene.ct));
+  for (size_t v = 0; v < scene.ct.voxels.size(); ++v) {
+    if (!scene.truth.voxels[v]) scene.ct.voxels[v] = 0;
+  }
+  EXPECT_TRUE(MaskedBackground(scene.ct));
+  SegmentOptions options;
+  options.label_bones = false;
+  const auto r = Segment(scene.ct, options);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_TRUE(r->levels.masked_background);
+  EXPECT_EQ(EdgeModelOf(r->levels).dense_cortex_hu, 0.0);
 }
 
 TEST(Segment, RejectsScanWithoutBone) {

@@ -67,7 +67,8 @@ TEST(EdgeSnap, MovesAnOffsetSurfaceOntoTheCtEdge) {
   const auto all = [](const Eigen::Vector3d&) { return true; };
   const double before = MeanRadialError(mesh, all);
   EXPECT_GT(before, 0.3);  // the label's excess shows in its surface
-  const EdgeSnapReport report = SnapToEdges(mesh, scene.ct, scene.labels, 1, kSoftHu);
+  const EdgeSnapReport report =
+      SnapToEdges(mesh, scene.ct, scene.labels, 1, EdgeModel{.soft_tissue_hu = kSoftHu});
   EXPECT_GT(report.moved, mesh.VertexCount() * 9 / 10);
   EXPECT_EQ(report.contact, 0);
   EXPECT_LT(std::abs(MeanRadialError(mesh, all)), 0.1);
@@ -84,7 +85,8 @@ TEST(EdgeSnap, LeavesTheFaceTowardATouchingNeighbourInPlace) {
   const auto cap = [](const Eigen::Vector3d& p) { return p.x() > kRadius - 0.8 && std::hypot(p.y(), p.z()) < 1.5; };
   const auto far_side = [](const Eigen::Vector3d& p) { return p.x() < 0; };
   const double cap_before = MeanRadialError(mesh, cap);
-  const EdgeSnapReport report = SnapToEdges(mesh, scene.ct, scene.labels, 1, kSoftHu);
+  const EdgeSnapReport report =
+      SnapToEdges(mesh, scene.ct, scene.labels, 1, EdgeModel{.soft_tissue_hu = kSoftHu});
   EXPECT_GT(report.contact, 0);
   EXPECT_NEAR(MeanRadialError(mesh, cap), cap_before, 0.05);
   EXPECT_LT(std::abs(MeanRadialError(mesh, far_side)), 0.1);
