@@ -138,6 +138,7 @@ int main(int argc, char** argv) {
   CLI::App app{"bench_classify: periosteal / fracture / articular classification on phantom cases"};
   int seeds = 10, first_seed = 1, fragments = 5;
   double hu_offset = 0.0, noise_scale = 1.0;
+  pipeline::SegmentStageOptions seg_options;
   bool segmented = false, features = false, intact_from_segmentation = false;
   app.add_option("--seeds", seeds, "number of phantom cases")->check(CLI::Range(1, 100));
   app.add_option("--first-seed", first_seed, "first seed");
@@ -148,6 +149,8 @@ int main(int argc, char** argv) {
   app.add_option("--size", size, "phantom size: small (256x256x120, 0.8 mm) or clinical (512x512x250, 0.4 mm)")
       ->check(CLI::IsMember({"small", "clinical"}));
   app.add_flag("--segmented", segmented, "also classify segmented surfaces (nearest-truth-face labels)");
+  app.add_flag("!--no-thin-cortex", seg_options.segment.boundary_thin_cortex,
+               "segmentation: SegmentOptions::boundary_thin_cortex off (decision 0074)");
   app.add_flag("--intact-from-segmentation", intact_from_segmentation,
                "intact tibia surface from the segment stage instead of the phantom's truth");
   app.add_flag("--features", features, "print per-class feature means on truth surfaces");
@@ -218,7 +221,7 @@ int main(int argc, char** argv) {
     classify::ClassifyInput in;
     in.fractured_ct = &pc->fractured_ct;
     if (intact_from_segmentation) {
-      auto intact_seg = pipeline::RunSegmentStage(pc->intact_ct);
+      auto intact_seg = pipeline::RunSegmentStage(pc->intact_ct, seg_options);
       const pipeline::RegionSurface* intact = intact_seg.ok() ? LargestTibia(*intact_seg) : nullptr;
       if (intact != nullptr) intact_mesh = intact->surface.mesh;
     } else {
@@ -328,7 +331,7 @@ int main(int argc, char** argv) {
     all.Add(case_conf);
 
     if (segmented) {
-      auto seg = pipeline::RunSegmentStage(pc->fractured_ct);
+      auto seg = pipeline::RunSegmentStage(pc->fractured_ct, seg_options);
       if (!seg.ok()) {
         std::printf("  segmented: failed: %s\n", seg.error().ToString().c_str());
         continue;

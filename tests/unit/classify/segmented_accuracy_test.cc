@@ -129,10 +129,10 @@ TEST(SegmentedAccuracy, Seed8TrainedLikeThePipeline) {
   EXPECT_GE(f.confusion.Recall(SurfaceClass::kPeriosteal), 0.85);
   EXPECT_GE(f.confusion.Recall(SurfaceClass::kFracture), 0.85);
   // The 5 % fracture-area target is missed since decision 0074 (+2.0 % ->
-  // +5.3 %): with the surface on a thin cortex's true edge, periosteal faces
-  // within 1 mm of the fracture rim read as fracture (recall 0.47-0.67
-  // there, bench_classify --rim-diagnostics). Guarded against getting worse;
-  // the target itself is in the session note as a miss.
+  // +5.3 %): the surfaces shrank onto the thin cortex's edge, the mapped
+  // truth fell 2 %, and fracture predicted on faces > 2 mm off every truth
+  // face rose from 36 to 112 mm2 (not yet explained; the rim's periosteal
+  // recall rose). Guarded against getting worse; the miss is in the note.
   EXPECT_LE(std::abs(f.fracture_error), 0.065);
   // Not met today (0071: articular recall 0.296, its displaced plate reads
   // as cortex), so not asserted: articular recall >= 0.85.
@@ -159,7 +159,8 @@ TEST(SegmentedAccuracy, Seed9MeetsEveryTarget) {
 // it gave accuracy 0.9038 and fracture +10.2 %. Since decision 0074
 // (thin-cortex boundary) the accuracy and recalls still meet the targets
 // (0.9261, 0.897 / 0.955 / 0.934) but the fracture area is +6.2 %, a miss
-// of the 5 % target (the rim, as for seed 8 above); guarded at 7.5 %.
+// of the 5 % target (the shrunken surfaces, as for seed 8 above); guarded
+// at 7.5 %.
 TEST(SegmentedAccuracy, Seed5UnderAScannerDifference) {
   SegmentedFigures f;
   ASSERT_NO_FATAL_FAILURE(ClassifySegmentedCase(5, f, 150.0, 2.0));
