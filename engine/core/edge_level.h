@@ -23,6 +23,8 @@
 // half maximum (the correction fades in between a quarter and 0.4).
 #pragma once
 
+#include <algorithm>
+
 namespace fracrecon {
 
 struct EdgeModel {
@@ -33,6 +35,20 @@ struct EdgeModel {
   // Where a step's edge lies between soft tissue and its plateau, (0, 1):
   // 0.5, the partial-volume midpoint.
   double fraction = 0.5;
+};
+
+// What EdgeLevel reads off a profile, accumulated sample by sample from the
+// surface inward: the highest value, and the lowest value deeper than it.
+struct ProfilePeak {
+  explicit ProfilePeak(double first) : peak(first), interior(first) {}
+  // A sample within the peak's reach.
+  void Add(double hu) {
+    if (hu > peak) peak = interior = hu;
+    interior = std::min(interior, hu);
+  }
+  // A sample beyond the reach: it can only lower the interior.
+  void AddDeeper(double hu) { interior = std::min(interior, hu); }
+  double peak, interior;
 };
 
 // Level (HU) at the true edge of a profile whose highest value inward is

@@ -31,8 +31,8 @@ Result<SegmentStageResult> RunSegmentStage(const Volume& ct, const SegmentStageO
   std::vector<Result<surface::LabelSurface>> surfaces(regions.size(), MakeError(ErrorCode::kInternal, "not run"));
   const Progress surface_progress = progress.Sub(0.6, 1.0);
   // The surfaces' edges follow the same boundary model as the labels'.
-  EdgeModel edges = segment::EdgeModelOf(out.segmentation.levels, options.segment.boundary_level_fraction);
-  if (!options.segment.boundary_thin_cortex) edges.dense_cortex_hu = 0;
+  const EdgeModel edges = segment::EdgeModelOf(
+      out.segmentation.levels, options.segment.boundary_level_fraction, options.segment.boundary_thin_cortex);
   tbb::parallel_for(size_t{0}, regions.size(), [&](size_t r) {
     const auto label = static_cast<uint16_t>(regions[r].label);
     surfaces[r] = surface::ExtractLabelSurface(out.segmentation.labels, label, options.surface);

@@ -15,6 +15,9 @@ namespace {
 constexpr double kLowHu = -1100.0;
 constexpr double kHighHu = 3100.0;
 constexpr double kBinHu = 5.0;
+// Where the soft-tissue peak is looked for (and a mask's fill recognised).
+constexpr double kSoftWindowLowHu = -250.0;
+constexpr double kSoftWindowHighHu = 250.0;
 
 int BinOf(double hu) {
   return static_cast<int>(std::clamp((hu - kLowHu) / kBinHu, 0.0, (kHighHu - kLowHu) / kBinHu - 1));
@@ -80,7 +83,7 @@ Result<ScanLevels> EstimateScanLevels(const FloatVolume& smoothed, const ScanLev
   const std::vector<double> h = BoxSmooth(Histogram(smoothed), 2);
   // Soft tissue: the highest peak within [-250, 250] HU. Bone-masked data
   // (background exactly 0) puts its background here, which serves the same role.
-  const int lo = BinOf(-250), hi = BinOf(250);
+  const int lo = BinOf(kSoftWindowLowHu), hi = BinOf(kSoftWindowHighHu);
   int peak = lo;
   for (int b = lo; b <= hi; ++b) {
     if (h[static_cast<size_t>(b)] > h[static_cast<size_t>(peak)]) peak = b;
@@ -140,13 +143,14 @@ bool MaskedBackground(const Volume& ct) {
   // The fill is wherever the bone is not, so the first voxel (a corner)
   // holds it.
   const int16_t fill = ct.voxels.front();
-  if (fill < -250 || fill > 250) return false;  // the soft-tissue window of EstimateScanLevels
+  if (fill < kSoftWindowLowHu || fill > kSoftWindowHighHu) return false;
   const auto count = std::count(ct.voxels.begin(), ct.voxels.end(), fill);
   return static_cast<double>(count) >= 0.25 * static_cast<double>(ct.voxels.size());
 }
 
-EdgeModel EdgeModelOf(const ScanLevels& levels, double fraction) {
-  return EdgeModel{levels.soft_tissue_hu, levels.masked_background ? 0.0 : levels.dense_cortex_hu, fraction};
+EdgeModel EdgeModelOf(const ScanLevels& levels, double fraction, bool thin_cortex) {
+  const bool layer_model = thin_cortex && !levels.masked_background;
+  return EdgeModel{levels.soft_tissue_hu, layer_model ? levels.dense_cortex_hu : 0.0, fraction};
 }
 
 }  // namespace fracrecon::segment

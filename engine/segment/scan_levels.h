@@ -50,8 +50,8 @@ Result<ScanLevels> EstimateScanLevels(const FloatVolume& smoothed, const ScanLev
 bool MaskedBackground(const Volume& ct);
 
 // The boundary model of a scan with these levels (edge_level.h): soft
-// tissue and dense cortex (none when masked: every edge at the plain
-// fraction), edges at `fraction`.
-EdgeModel EdgeModelOf(const ScanLevels& levels, double fraction = 0.5);
+// tissue and dense cortex, edges at `fraction`. Without `thin_cortex`, or
+// when the scan is masked, no dense level: every edge at the plain fraction.
+EdgeModel EdgeModelOf(const ScanLevels& levels, double fraction = 0.5, bool thin_cortex = true);
 
 }  // namespace fracrecon::segment

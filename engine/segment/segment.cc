@@ -389,22 +389,24 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
 // touching two labels stays background (the contact between touching
 // fragments has no edge to find).
 //
-// With `thin_cortex`, the level is the thin-layer model's (edge_level.h):
-// a cortex thinner than the blur peaks below its density, and half of that
-// peak lies 0.3-0.6 mm outside it (decision 0074).
+// The level is `model`'s (edge_level.h): the plain fraction of the peak,
+// or, with a dense-cortex level, the thin-layer model's: a cortex thinner
+// than the blur peaks below its density, and half of that peak lies
+// 0.3-0.6 mm outside it (decision 0074).
 //
 // Returns the voxels changed. Each pass judges every boundary voxel on the
 // labels as they were at its start: parallel (TBB) over slices, then applied.
-int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const ScanLevels& levels, int passes,
-                       double reach_mm, double level_fraction, bool grow, bool thin_cortex) {
-  const EdgeModel model = EdgeModelOf(levels, level_fraction);
+int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const EdgeModel& model, int passes,
+                       double reach_mm, bool grow) {
   const Eigen::Vector3i n = labels.geometry.size;
   const Eigen::Vector3d spacing = labels.geometry.spacing_mm;
   const double step_mm = 0.25 * spacing.minCoeff();
   const int steps = std::max(1, static_cast<int>(std::ceil(reach_mm / step_mm)));
-  // The half level at voxel (i, j, k) for label l: soft tissue plus
-  // level_fraction of the way to the peak on l's inward profile; NaN when l
-  // has no inward direction there.
+  // The interior beyond the reach matters only to the layer model.
+  const int interior_steps = model.dense_cortex_hu > model.soft_tissue_hu ? 2 * steps : steps;
+  // The edge level at voxel (i, j, k) for label l, from l's inward profile
+  // (model.fraction of the way to the peak, or the layer model's); NaN when
+  // l has no inward direction there.
   auto half_level = [&](int i, int j, int k, uint16_t l) {
     // Inward: toward the label's own voxels around (the mean offset of
     // same-label voxels in the 5³ neighbourhood), the label surface's
@@ -426,21 +428,23 @@ int64_t RefineBoundary(LabelVolume& labels, const FloatVolume& smoothed, const S
     // the reach, while the samples stay in the label: within one reach the
     // thin cortex's blur still lifts it, and the model then under-corrects
     // (the thin block of the unit test came out 5.6 % large, not 1 %).
-    float peak = smoothed.at(i, j, k), interior = peak;
+    ProfilePeak profile(smoothed.at(i, j, k));
     Eigen::Vector3d at(i, j, k);
-    for (int s = 0; s < 2 * steps; ++s) {
+    for (int s = 0; s < interior_steps; ++s) {
       at += step_index;
       if (s >= steps) {
         const Eigen::Vector3i v = (at.array() + 0.5).floor().cast<int>();
         if ((v.array() < 0).any() || (v.array() >= n.array()).any() || labels.at(v.x(), v.y(), v.z()) != l)
           break;
       }
+      // Samples in float, as the smoothed volume holds them.
       const auto hu = static_cast<float>(SampleTrilinearAtIndex(smoothed, at));
-      if (s < steps && hu > peak) peak = interior = hu;
-      interior = std::min(interior, hu);
+      if (s < steps)
+        profile.Add(hu);
+      else
+        profile.AddDeeper(hu);
     }
-    return thin_cortex ? EdgeLevel(model, peak, interior)
-                       : levels.soft_tissue_hu + level_fraction * (peak - levels.soft_tissue_hu);
+    return EdgeLevel(model, profile.peak, profile.interior);
   };
   int64_t changed_total = 0;
   for (int pass = 0; pass < passes; ++pass) {
@@ -693,8 +697,9 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
 
   result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options, label_count);
   finish_step("merge");
-  RefineBoundary(labels, smoothed, levels, options.boundary_passes, options.boundary_reach_mm,
-                 options.boundary_level_fraction, options.boundary_grow, options.boundary_thin_cortex);
+  RefineBoundary(labels, smoothed,
+                 EdgeModelOf(levels, options.boundary_level_fraction, options.boundary_thin_cortex),
+                 options.boundary_passes, options.boundary_reach_mm, options.boundary_grow);
   finish_step("refine");
   progress.Report(0.8, "labelling bones");
 

@@ -40,13 +40,9 @@ Outcome FindCrossing(const Eigen::Vector3d& p, const Eigen::Vector3d& normal, co
   for (int s = -inner; s <= outer; ++s) profile[static_cast<size_t>(s + inner)] = SampleTrilinear(ct, p + s * step_mm * normal);
   // The peak inward of the vertex, and the lowest value deeper than it (the
   // interior behind a thin cortex; edge_level.h).
-  double peak = edges.soft_tissue_hu, interior = peak;
-  for (int s = 0; s >= -inner; --s) {
-    const double hu = profile[static_cast<size_t>(s + inner)];
-    if (hu > peak) peak = interior = hu;
-    interior = std::min(interior, hu);
-  }
-  const double level = EdgeLevel(edges, peak, interior);
+  ProfilePeak peak(edges.soft_tissue_hu);
+  for (int s = 0; s >= -inner; --s) peak.Add(profile[static_cast<size_t>(s + inner)]);
+  const double level = EdgeLevel(edges, peak.peak, peak.interior);
   // Outward crossings (inside >= level, next sample outward < level) within
   // max_shift_mm; the nearest to the vertex wins.
   bool found = false;
