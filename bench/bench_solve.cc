@@ -208,17 +208,43 @@ int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& 
     std::fprintf(stderr, "%s\n", evaluation.error().ToString().c_str());
     return 1;
   }
+  const auto data = evaluate::LoadEvaluationData(case_dir, out);
+  if (!data.ok()) {
+    std::fprintf(stderr, "%s\n", data.error().ToString().c_str());
+    return 1;
+  }
   std::map<std::string, const solve::FragmentSolveResult*> by_id;
   for (const auto& f : state.solution->fragments) by_id[f.id] = &f;
+  // The TRE of each pose an ambiguous fragment was torn between (the refused
+  // winner first): which of them was the truth.
+  const auto candidate_tres = [&](const evaluate::FragmentEvaluation& f,
+                                  const solve::FragmentSolveResult* s) {
+    std::string text;
+    if (s == nullptr || s->candidate_transforms.empty()) return text;
+    const auto& truth = data->truth.fragments;
+    for (size_t i = 0; i < truth.size(); ++i) {
+      if (truth[i].id != f.truth_id) continue;
+      text = "  candidates tre";
+      for (const RigidTransform& c : s->candidate_transforms) {
+        text += " " +
+                std::to_string(
+                    evaluate::TargetRegistrationError(data->truth_surfaces[i], c, truth[i].transform).mean_mm)
+                    .substr(0, 6);
+      }
+    }
+    return text;
+  };
   int le1 = 0, le2 = 0, wrong = 0, unplaced = 0, notfound = 0, mid = 0;
   for (const auto& f : evaluation->fragments) {
     if (f.truth_is_base) continue;
     const solve::FragmentSolveResult* s = f.predicted_id && by_id.count(*f.predicted_id) ? by_id[*f.predicted_id] : nullptr;
-    std::printf("  %-4s -> %-4s %-9s tre %8s rot %7s  %s%s\n", f.truth_id.c_str(), f.predicted_id.value_or("-").c_str(),
+    std::printf("  %-4s -> %-4s %-9s tre %8s rot %7s  %s%s%s\n", f.truth_id.c_str(),
+                f.predicted_id.value_or("-").c_str(),
                 f.predicted_status ? std::string(io::ToString(*f.predicted_status)).c_str() : "not-found",
                 f.tre_mm ? std::to_string(*f.tre_mm).substr(0, 7).c_str() : "-",
                 f.rotation_error_deg ? std::to_string(*f.rotation_error_deg).substr(0, 6).c_str() : "-",
-                s != nullptr ? s->why_unplaced.c_str() : "", s != nullptr ? ("  [" + s->validation_note + "]").c_str() : "");
+                s != nullptr ? s->why_unplaced.c_str() : "",
+                s != nullptr ? ("  [" + s->validation_note + "]").c_str() : "", candidate_tres(f, s).c_str());
     if (!f.predicted_id) {
       ++notfound;
     } else if (!f.tre_mm) {

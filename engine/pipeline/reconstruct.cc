@@ -174,32 +174,54 @@ solve::SolveInput SolveInputOf(const ReconstructOptions& options, CaseState& sta
   return input;
 }
 
+json CandidateMatrices(const solve::FragmentSolveResult& f) {
+  json out = json::array();
+  for (const RigidTransform& t : f.candidate_transforms) out.push_back(Matrix(t.ToMatrix4()));
+  return out;
+}
+
 json SolveFragmentJson(const solve::FragmentSolveResult& f) {
   return {{"id", f.id},
           {"status", std::string(solve::FragmentStatusName(f.status))},
           {"transform", Matrix(f.transform.ToMatrix4())},
           {"why_unplaced", f.why_unplaced},
+          {"candidate_transforms", CandidateMatrices(f)},
           {"fixed", f.fixed},
           {"from_initial_pose", f.from_initial_pose},
           {"placement_rank", f.placement_rank},
           {"alignment_error_mm", f.alignment_error_mm},
-          {"points", {{"outer_vertices", f.outer_vertices}, {"sampled", f.sampled_points},
-                      {"descriptors", f.descriptor_points}, {"matched", f.matched_points},
-                      {"unmatched", f.unmatched_points}}},
-          {"search", {{"initial_correspondences", f.initial_correspondences},
-                      {"candidate_correspondences", f.candidate_correspondences},
-                      {"hypotheses", f.hypotheses}, {"hypotheses_tested", f.hypotheses_tested},
-                      {"rejected_at_stage", f.rejected_at_stage},
-                      {"stage_errors_mm", f.stage_errors_mm}}},
+          {"points",
+           {{"outer_vertices", f.outer_vertices},
+            {"sampled", f.sampled_points},
+            {"descriptors", f.descriptor_points},
+            {"matched", f.matched_points},
+            {"unmatched", f.unmatched_points}}},
+          {"search",
+           {{"initial_correspondences", f.initial_correspondences},
+            {"candidate_correspondences", f.candidate_correspondences},
+            {"hypotheses", f.hypotheses},
+            {"hypotheses_tested", f.hypotheses_tested},
+            {"rejected_at_stage", f.rejected_at_stage},
+            {"stage_errors_mm", f.stage_errors_mm}}},
           {"icp", {{"iterations", f.icp_iterations}, {"stop_reason", f.icp_stop_reason}}},
-          {"validation", {{"rejected", f.rejected_by_validation}, {"rejected_by_check", {{"overlap", f.rejected_by_check[0]},
-                          {"outside", f.rejected_by_check[1]}, {"slide", f.rejected_by_check[2]}}},
-                          {"overlap_fraction", f.overlap_fraction}, {"outside_fraction", f.outside_fraction},
-                          {"slide_mm", f.slide_mm}, {"contact_fraction", f.contact_fraction},
-                          {"note", f.validation_note}}},
-          {"assembly", {{"contact_fraction", f.assembly_contact_fraction}, {"connected_to_base", f.connected_to_base}}},
-          {"timings_s", {{"matching", f.matching_seconds}, {"filtering", f.filtering_seconds},
-                         {"hypotheses", f.hypotheses_seconds}, {"testing", f.testing_seconds}}},
+          {"validation",
+           {{"rejected", f.rejected_by_validation},
+            {"rejected_by_check",
+             {{"overlap", f.rejected_by_check[0]},
+              {"outside", f.rejected_by_check[1]},
+              {"slide", f.rejected_by_check[2]}}},
+            {"overlap_fraction", f.overlap_fraction},
+            {"outside_fraction", f.outside_fraction},
+            {"slide_mm", f.slide_mm},
+            {"contact_fraction", f.contact_fraction},
+            {"note", f.validation_note}}},
+          {"assembly",
+           {{"contact_fraction", f.assembly_contact_fraction}, {"connected_to_base", f.connected_to_base}}},
+          {"timings_s",
+           {{"matching", f.matching_seconds},
+            {"filtering", f.filtering_seconds},
+            {"hypotheses", f.hypotheses_seconds},
+            {"testing", f.testing_seconds}}},
           {"seconds", f.seconds}};
 }
 
@@ -294,6 +316,11 @@ Result<solve::FragmentSolveResult> SolveFragmentFromJson(const json& j, const st
   if (!j.contains("transform")) return MakeError(ErrorCode::kFormat, what + " " + f.id + ": no transform");
   FRACRECON_ASSIGN_OR_RETURN(f.transform, RigidFromJson(j["transform"], what + " " + f.id + " transform"));
   f.why_unplaced = j.value("why_unplaced", "");
+  for (const json& c : j.value("candidate_transforms", json::array())) {
+    FRACRECON_ASSIGN_OR_RETURN(RigidTransform t,
+                               RigidFromJson(c, what + " " + f.id + " candidate_transforms"));
+    f.candidate_transforms.push_back(t);
+  }
   f.fixed = j.value("fixed", false);
   f.from_initial_pose = j.value("from_initial_pose", false);
   f.placement_rank = j.value("placement_rank", -1);

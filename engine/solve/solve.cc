@@ -453,6 +453,35 @@ std::string RetryLeftTheAmbiguousPoses(const OrientedPoints& samples, const Rigi
   return why;
 }
 
+// The poses an unplaced fragment was torn between, fractured → reduced: a
+// third pose that a retry refused, this try's refused winner and rival, then
+// those of earlier tries; one per pose (within `distance_mm`). Empty when it
+// was never ambiguous.
+std::vector<RigidTransform> CandidateTransforms(const OrientedPoints& samples,
+                                                const RigidTransform& base_pose,
+                                                const PlacementResult& placement,
+                                                const std::vector<RigidTransform>& ambiguous,
+                                                bool third_pose_refused, double distance_mm) {
+  std::vector<RigidTransform> poses;
+  if (third_pose_refused) poses.push_back(placement.pose);
+  if (placement.ambiguous) {
+    poses.push_back(placement.outcome.pose);
+    poses.push_back(placement.rival_pose);
+  }
+  poses.insert(poses.end(), ambiguous.begin(), ambiguous.end());
+  const RigidTransform to_fractured = base_pose.Inverse();
+  std::vector<RigidTransform> kept, out;
+  for (const RigidTransform& pose : poses) {
+    const bool seen = std::any_of(kept.begin(), kept.end(), [&](const RigidTransform& k) {
+      return MeanPoseDistance(samples, k, pose) <= distance_mm;
+    });
+    if (seen) continue;
+    kept.push_back(pose);
+    out.push_back(to_fractured * pose);
+  }
+  return out;
+}
+
 }  // namespace
 
 Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, const Progress& progress) {
@@ -671,6 +700,9 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       }
       if (!pr.placed || !refused.empty()) {
         r.why_unplaced = refused.empty() ? pr.why : refused;
+        r.candidate_transforms =
+            CandidateTransforms(f.model.samples, base_pose, pr, ambiguous_poses[static_cast<size_t>(k)],
+                                !refused.empty(), po.staged.ambiguity_distance_mm);
         if (attempt == 1) r.why_unplaced += " (also when tried again after the other fragments)";
         if (attempt == 2) r.why_unplaced += " (also when tried again without the pieces the assembly check removed)";
         r.seconds += Since(tk);
@@ -679,6 +711,7 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       }
       r.status = FragmentStatus::kPlaced;
       r.why_unplaced.clear();  // a reason from an earlier try
+      r.candidate_transforms.clear();
       r.from_initial_pose = pr.winner_was_given_pose;
       poses[static_cast<size_t>(k)] = pr.pose;
     }

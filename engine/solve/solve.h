@@ -217,6 +217,10 @@ struct FragmentSolveResult {
   FragmentStatus status = FragmentStatus::kUnplaced;
   RigidTransform transform;   // fractured → reduced; identity for base and unplaced
   std::string why_unplaced;   // empty unless unplaced
+  // Unplaced as ambiguous: the poses (fractured → reduced, like `transform`)
+  // it was torn between, the refused winner first; a person can give one as
+  // its initial or fixed pose. Empty otherwise.
+  std::vector<RigidTransform> candidate_transforms;
   bool fixed = false;         // placed at a manual fixed pose
   bool from_initial_pose = false;  // the manual initial pose passed the staged test
   int placement_rank = -1;    // 0 = placed first after the base

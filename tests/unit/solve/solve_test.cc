@@ -196,8 +196,16 @@ TEST(Solve, AmbiguousFitsAreRefusedNotPlacedWrong) {
     ASSERT_TRUE(r.ok()) << r.error().ToString();
     for (size_t k = 0; k < c.pieces.size(); ++k) {
       const FragmentSolveResult& f = r->fragments[k];
-      if (f.status == FragmentStatus::kUnplaced && f.why_unplaced.rfind("ambiguous", 0) == 0) ++refused;
+      if (f.status == FragmentStatus::kUnplaced && f.why_unplaced.rfind("ambiguous", 0) == 0) {
+        ++refused;
+        // The poses it was torn between come back, for a person to choose
+        // from, and they are apart (the refusal's distance is 3γ, ~4 mm).
+        ASSERT_GE(f.candidate_transforms.size(), 2u) << f.id;
+        EXPECT_GT(MeanTre(c.pieces[k].mesh, f.candidate_transforms[0], f.candidate_transforms[1]), 2.0)
+            << f.id;
+      }
       if (f.status != FragmentStatus::kPlaced) continue;
+      EXPECT_TRUE(f.candidate_transforms.empty()) << f.id;
       // A piece refused at first and placed when tried again carries no
       // reason from the refused try.
       EXPECT_EQ(f.why_unplaced, "") << f.id;
