@@ -330,6 +330,8 @@ int main(int argc, char** argv) {
   app.add_option("--boundary-level", g_options.segment.boundary_level_fraction, "SegmentOptions::boundary_level_fraction");
   app.add_option("--core-depth", g_options.segment.core_depth_mm, "SegmentOptions::core_depth_mm (0 = off)");
   app.add_option("--merge-gap-share", g_options.segment.merge_max_gap_share, "SegmentOptions::merge_max_gap_share");
+  app.add_option("--joint-neck", g_options.segment.joint_neck_fraction,
+                 "SegmentOptions::joint_neck_fraction (0 = the talus and fibula merge like any region)");
   app.add_option("--gap-fraction", g_options.segment.gaps.contrast_fraction, "GapOptions::contrast_fraction");
   app.add_option("--gap-min-hu", g_options.segment.gaps.min_contrast_hu, "GapOptions::min_contrast_hu");
   app.add_option("--gap-dense-fraction", g_options.segment.gaps.dense_side_fraction, "GapOptions::dense_side_fraction");

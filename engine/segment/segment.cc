@@ -270,8 +270,9 @@ struct Contact {
 // Merges adjacent regions whose contact is both dense and wide (the same
 // fragment meeting itself through cancellous bone); thin or low-density
 // contacts are where touching fragments meet, and stay as boundaries.
-int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& holes, const Mask& gaps, const FloatVolume* depth,
-                 const ScanLevels& levels, const SegmentOptions& options, int label_count) {
+int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& holes, const Mask& gaps,
+                 const FloatVolume* depth, const ScanLevels& levels, const SegmentOptions& options,
+                 int label_count, const std::vector<int>& separate_bones) {
   const Eigen::Vector3i n = labels.geometry.size;
   std::map<std::pair<int, int>, Contact> contacts;
   std::vector<int64_t> volume(static_cast<size_t>(label_count) + 1, 0);
@@ -332,6 +333,11 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
   std::sort(order.begin(), order.end(), [](const auto& x, const auto& y) {
     return x.second.faces > y.second.faces || (x.second.faces == y.second.faces && x.first < y.first);
   });
+  // The talus and the fibula (SegmentOptions::joint_neck_fraction).
+  std::vector<uint8_t> separate(static_cast<size_t>(label_count) + 1, 0);
+  for (const int l : separate_bones) {
+    if (l > 0 && l <= label_count) separate[static_cast<size_t>(l)] = 1;
+  }
   int merges = 0;
   for (const auto& [pair, contact] : order) {
     const int a = find(pair.first), b = find(pair.second);
@@ -350,7 +356,15 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
     if (mean_hu < dense_hu || (ratio < options.merge_contact_ratio && !thick_neck)) continue;
     // A contact along a fracture gap is a fracture, however dense the blur made it.
     if (static_cast<double>(contact.gap_faces) > options.merge_max_gap_share * static_cast<double>(contact.faces)) continue;
+    if (depth != nullptr && options.joint_neck_fraction > 0 &&
+        (separate[static_cast<size_t>(a)] || separate[static_cast<size_t>(b)])) {
+      // Into a separate bone only through a neck about as deep as the
+      // shallower of the two regions.
+      const float shallower = std::min(max_depth[static_cast<size_t>(a)], max_depth[static_cast<size_t>(b)]);
+      if (contact.max_depth_mm < options.joint_neck_fraction * shallower) continue;
+    }
     const int keep = std::min(a, b), drop = std::max(a, b);
+    separate[static_cast<size_t>(keep)] |= separate[static_cast<size_t>(drop)];
     parent[static_cast<size_t>(drop)] = keep;
     volume[static_cast<size_t>(keep)] += volume[static_cast<size_t>(drop)];
     interior_sum[static_cast<size_t>(keep)] += interior_sum[static_cast<size_t>(drop)];
@@ -524,6 +538,111 @@ std::map<int, RegionStats> CollectStats(const LabelVolume& labels) {
   return stats;
 }
 
+// What the regions are (labels; -1 = none): the base, the tibial shaft piece
+// thickest at the proximal end of the field of view; the fibula, a clearly
+// thinner shaft; the talus, the most inferior large region that is no shaft.
+struct BoneRoles {
+  int base = -1, fibula = -1, talus = -1;
+  bool base_from_size = false;  // no region reaches the proximal end: the largest is the base
+};
+
+// The regions of `stats` with at least min_voxels voxels, largest first;
+// *dropped (when given) counts the others.
+std::vector<int> RegionsBySize(const std::map<int, RegionStats>& stats, int64_t min_voxels, int* dropped) {
+  std::vector<int> by_size;
+  for (const auto& [label, s] : stats) {
+    if (s.voxels >= min_voxels)
+      by_size.push_back(label);
+    else if (dropped != nullptr)
+      ++*dropped;
+  }
+  std::sort(by_size.begin(), by_size.end(), [&](int a, int b) {
+    const int64_t va = stats.at(a).voxels, vb = stats.at(b).voxels;
+    return va > vb || (va == vb && a < b);
+  });
+  return by_size;
+}
+
+// Each label's deepest voxel (mm inside bone), indexed by label.
+std::vector<float> RegionMaxDepth(const LabelVolume& labels, const FloatVolume& depth, int label_count) {
+  std::vector<float> deepest(static_cast<size_t>(label_count) + 1, 0.0f);
+  for (size_t i = 0; i < labels.voxels.size(); ++i) {
+    const uint16_t l = labels.voxels[i];
+    if (l) deepest[l] = std::max(deepest[l], depth.voxels[i]);
+  }
+  return deepest;
+}
+
+Eigen::Vector3d WorldCentroid(const ImageGeometry& geometry, const RegionStats& s) {
+  return geometry.IndexToWorld(s.index_sum / static_cast<double>(s.voxels));
+}
+
+// Sets stats[l].proximal_voxels. `by_size` as RegionsBySize gives it, not empty.
+BoneRoles IdentifyBones(const LabelVolume& labels, const std::vector<int>& by_size,
+                        std::map<int, RegionStats>& stats, const SegmentOptions& options) {
+  BoneRoles roles;
+  const ImageGeometry& geometry = labels.geometry;
+  const double voxel_mm3 = geometry.spacing_mm.prod();
+  // The superior index axis and its proximal end.
+  int axis = 0;
+  geometry.direction.row(2).cwiseAbs().maxCoeff(&axis);
+  const bool superior_is_high = geometry.direction(2, axis) > 0;
+  const int proximal_index = superior_is_high ? geometry.size[axis] - 1 : 0;
+  auto touches_proximal = [&](const RegionStats& s) {
+    return superior_is_high ? s.hi[axis] >= proximal_index - 1 : s.lo[axis] <= proximal_index + 1;
+  };
+  auto world_centroid = [&](const RegionStats& s) { return WorldCentroid(geometry, s); };
+  // Shafts: regions reaching the proximal end, thickest there first (the
+  // tibial shaft is about twice the fibula's width; a short base piece can
+  // hold less volume than the fibula).
+  {
+    const Eigen::Vector3i n = labels.geometry.size;
+    for (int s = 0; s < 3; ++s) {
+      const int slice = superior_is_high ? proximal_index - s : proximal_index + s;
+      if (slice < 0 || slice >= n[axis]) continue;
+      Eigen::Vector3i lo = Eigen::Vector3i::Zero(), hi = n;
+      lo[axis] = slice;
+      hi[axis] = slice + 1;
+      for (int k = lo.z(); k < hi.z(); ++k)
+        for (int j = lo.y(); j < hi.y(); ++j)
+          for (int i = lo.x(); i < hi.x(); ++i) {
+            const int l = labels.at(i, j, k);
+            if (l) ++stats[l].proximal_voxels;
+          }
+    }
+  }
+  std::vector<int> shafts;
+  for (int l : by_size) {
+    if (touches_proximal(stats[l])) shafts.push_back(l);
+  }
+  std::stable_sort(shafts.begin(), shafts.end(),
+                   [&](int a, int b) { return stats[a].proximal_voxels > stats[b].proximal_voxels; });
+  if (!shafts.empty()) roles.base = shafts[0];
+  // The fibula: the next shaft, if it is clearly thinner than the base (a
+  // shaft about as thick as the base is a split piece of the tibia).
+  if (shafts.size() >= 2 &&
+      stats[shafts[1]].proximal_voxels <
+          options.fibula_max_section_ratio * static_cast<double>(stats[shafts[0]].proximal_voxels)) {
+    roles.fibula = shafts[1];
+  }
+  if (roles.base < 0) {
+    roles.base = by_size[0];
+    roles.base_from_size = true;
+  }
+  // Talus: the most inferior of the large regions that are not shafts.
+  const double large_mm3 = 5000.0;
+  double lowest = 1e300;
+  for (int l : by_size) {
+    if (l == roles.base || l == roles.fibula) continue;
+    if (stats[l].voxels * voxel_mm3 < large_mm3) continue;
+    const double z = world_centroid(stats[l]).z();
+    if (z < lowest && z < world_centroid(stats[roles.base]).z()) {
+      lowest = z;
+      roles.talus = l;
+    }
+  }
+  return roles;
+}
 }  // namespace
 
 std::string_view BoneName(Bone bone) {
@@ -695,7 +814,29 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
   progress.Report(0.7, "merging");
 
-  result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options, label_count);
+  // The talus and the fibula as the grown regions show them: separate bones
+  // for the merge (SegmentOptions::joint_neck_fraction).
+  std::vector<int> separate_bones;
+  if (options.label_bones && options.joint_neck_fraction > 0 && depth) {
+    std::map<int, RegionStats> grown = CollectStats(labels);
+    const std::vector<int> by_size = RegionsBySize(grown, min_fragment_voxels, nullptr);
+    if (!by_size.empty()) {
+      const BoneRoles roles = IdentifyBones(labels, by_size, grown, options);
+      // Both or neither: a scan that shows no fibula beside the tibia is no
+      // ankle (a pelvis gives a "talus", its lowest large region, and the
+      // rule split its real fragments: FracSegNet mean Dice 0.899 -> 0.879).
+      // And the fibula is thinner than the tibia: a "fibula" deeper than the
+      // base is the tibia's own shaft, its proximal section taken by a piece
+      // split off it (an intact Denver scan lost its tibia to the rule so).
+      const std::vector<float> deepest = RegionMaxDepth(labels, *depth, label_count);
+      if (roles.talus > 0 && roles.fibula > 0 &&
+          deepest[static_cast<size_t>(roles.fibula)] < deepest[static_cast<size_t>(roles.base)]) {
+        separate_bones = {roles.talus, roles.fibula};
+      }
+    }
+  }
+  result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options,
+                               label_count, separate_bones);
   finish_step("merge");
   RefineBoundary(labels, smoothed,
                  EdgeModelOf(levels, options.boundary_level_fraction, options.boundary_thin_cortex),
@@ -705,80 +846,20 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
 
   // Regions, specks dropped.
   std::map<int, RegionStats> stats = CollectStats(labels);
-  std::vector<int> kept;
-  for (const auto& [label, s] : stats) {
-    if (s.voxels < min_fragment_voxels) ++result.dropped_specks;
-    else kept.push_back(label);
-  }
-  // The superior index axis and its proximal end.
-  int axis = 0;
-  ct.geometry.direction.row(2).cwiseAbs().maxCoeff(&axis);
-  const bool superior_is_high = ct.geometry.direction(2, axis) > 0;
-  const int proximal_index = superior_is_high ? ct.geometry.size[axis] - 1 : 0;
-  auto touches_proximal = [&](const RegionStats& s) {
-    return superior_is_high ? s.hi[axis] >= proximal_index - 1 : s.lo[axis] <= proximal_index + 1;
-  };
-  auto world_centroid = [&](const RegionStats& s) {
-    return ct.geometry.IndexToWorld(s.index_sum / static_cast<double>(s.voxels));
-  };
-  std::vector<int> by_size = kept;
-  std::sort(by_size.begin(), by_size.end(), [&](int a, int b) {
-    return stats[a].voxels > stats[b].voxels || (stats[a].voxels == stats[b].voxels && a < b);
-  });
-
+  const std::vector<int> by_size = RegionsBySize(stats, min_fragment_voxels, &result.dropped_specks);
   int base = -1, fibula = -1, talus = -1;
   if (options.label_bones && !by_size.empty()) {
-    // Shafts: regions reaching the proximal end, thickest there first (the
-    // tibial shaft is about twice the fibula's width; a short base piece can
-    // hold less volume than the fibula).
-    {
-      const Eigen::Vector3i n = labels.geometry.size;
-      for (int s = 0; s < 3; ++s) {
-        const int slice = superior_is_high ? proximal_index - s : proximal_index + s;
-        if (slice < 0 || slice >= n[axis]) continue;
-        Eigen::Vector3i lo = Eigen::Vector3i::Zero(), hi = n;
-        lo[axis] = slice;
-        hi[axis] = slice + 1;
-        for (int k = lo.z(); k < hi.z(); ++k)
-          for (int j = lo.y(); j < hi.y(); ++j)
-            for (int i = lo.x(); i < hi.x(); ++i) {
-              const int l = labels.at(i, j, k);
-              if (l) ++stats[l].proximal_voxels;
-            }
-      }
-    }
-    std::vector<int> shafts;
-    for (int l : by_size) {
-      if (touches_proximal(stats[l])) shafts.push_back(l);
-    }
-    std::stable_sort(shafts.begin(), shafts.end(),
-                     [&](int a, int b) { return stats[a].proximal_voxels > stats[b].proximal_voxels; });
-    if (!shafts.empty()) base = shafts[0];
-    // The fibula: the next shaft, if it is clearly thinner than the base (a
-    // shaft about as thick as the base is a split piece of the tibia).
-    if (shafts.size() >= 2 && stats[shafts[1]].proximal_voxels <
-                                  options.fibula_max_section_ratio * static_cast<double>(stats[shafts[0]].proximal_voxels)) {
-      fibula = shafts[1];
-    }
-    if (base < 0) {
-      base = by_size[0];
+    const BoneRoles roles = IdentifyBones(labels, by_size, stats, options);
+    base = roles.base;
+    fibula = roles.fibula;
+    talus = roles.talus;
+    if (roles.base_from_size) {
       result.warnings.push_back("no bone reaches the proximal end of the field of view; the largest region is taken as the base");
-    }
-    // Talus: the most inferior of the large regions that are not shafts.
-    const double large_mm3 = 5000.0;
-    double lowest = 1e300;
-    for (int l : by_size) {
-      if (l == base || l == fibula) continue;
-      if (stats[l].voxels * voxel_mm3 < large_mm3) continue;
-      const double z = world_centroid(stats[l]).z();
-      if (z < lowest && z < world_centroid(stats[base]).z()) {
-        lowest = z;
-        talus = l;
-      }
     }
   } else if (!by_size.empty()) {
     base = by_size[0];
   }
+  auto world_centroid = [&](const RegionStats& s) { return WorldCentroid(ct.geometry, s); };
 
   // Final label order: base, other tibial fragments by size, fibula, talus.
   std::vector<std::pair<int, Bone>> order;

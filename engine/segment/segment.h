@@ -59,6 +59,17 @@ struct SegmentOptions {
   // 0 = off. Off by default: on the phantom it merged touching fragments
   // with broad contacts and did not rejoin the talar head (decision 0050).
   double neck_merge_fraction = 0.0;
+  // The ankle's other bones are separate bones: a region merges with the
+  // talus or the fibula (as labelled on the grown regions, before merging)
+  // only through a neck at least joint_neck_fraction as deep as the shallower
+  // region's deepest voxel. A tibial fragment pressed against the talar dome or
+  // the fibula touches it over a shallow patch (contact depth 0-1 mm against
+  // 4-8 mm inside the fragment on the phantom) and was merged into it; a
+  // bone's own neck is nearly as thick as the bone. Only those two bones:
+  // across one bone's fracture lines the same rule split real fragments that
+  // are one piece (FracSegNet, decision 0075). Applied only when both bones
+  // are found (an ankle scan). (0, 1]; 0 = off.
+  double joint_neck_fraction = 0.5;
   // Weight of the neighbourhood term in the growing priority: 0 = pure
   // intensity watershed; 1 = probability x neighbour agreement.
   double neighbour_weight = 1.0;

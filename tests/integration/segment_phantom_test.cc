@@ -11,6 +11,7 @@
 // figures over ten seeds from `bench_segment --seeds 10`. The intact scans
 // must give the tibia alone (it becomes the solve template).
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <string>
 
@@ -19,6 +20,7 @@
 #include "engine/evaluate/fragment_matching.h"
 #include "engine/phantom/phantom.h"
 #include "engine/segment/segment.h"
+#include "tests/test_support.h"
 
 namespace fracrecon {
 namespace {
@@ -110,16 +112,24 @@ TEST(SegmentPhantomTest, SeedFourElevenFragments) { CheckCase(4, 11, {.count = f
 // 0051 a fragment was absorbed by the fibula here); count 9 of 10.
 TEST(SegmentPhantomTest, SeedOneTenFragments) { CheckCase(1, 10, {.count = false, .dice = false, .bones = true}); }
 
+// Six fragments; one, displaced 9.8 mm and turned 24°, lies on the talar
+// dome over 36 voxel faces and was merged into the talus (contact 0.8 mm
+// deep, the fragment 7.7 mm) before decision 0075. Count and bone separation held.
+TEST(SegmentPhantomTest, SeedThreeSixFragmentsOneOnTheTalus) {
+  CheckCase(3, 6, {.count = true, .dice = false, .bones = true});
+}
+
 // Three fragments: count and bone separation held.
 TEST(SegmentPhantomTest, SeedTenThreeFragments) { CheckCase(10, 3, {.count = true, .dice = false, .bones = true}); }
 
 // The intact scan: exactly the tibia (the base, one tibial region), the
 // fibula and the talus; the tibia neither holds the fibula nor the talus.
-void CheckIntact(uint64_t seed, int fragments) {
+void CheckIntact(uint64_t seed, int fragments, const std::filesystem::path& anatomy_dir = {}) {
   phantom::PhantomOptions options;
   options.seed = seed;
   options.fragments = fragments;
   options.size = phantom::PhantomSize::kSmall;
+  options.anatomy_dir = anatomy_dir;
   auto c = phantom::GeneratePhantom(options);
   ASSERT_TRUE(c.ok()) << c.error().ToString();
   auto r = segment::Segment(c->intact_ct);
@@ -156,6 +166,16 @@ void CheckIntact(uint64_t seed, int fragments) {
 TEST(SegmentPhantomTest, IntactScansGiveTheTibiaAlone) {
   CheckIntact(3, 4);
   CheckIntact(4, 11);
+}
+
+// Real anatomy (the Denver left leg as the intact limb). Its tibia grows from
+// two seeds, a proximal piece holding most of the top section and the rest of
+// the shaft, which the merge joins. A first version of decision 0075 took the
+// shaft for the fibula (the second, thinner section at the top) and kept the
+// two apart: tibia 2,946 mm3, "fibula" 49,320 mm3.
+TEST(SegmentPhantomTest, IntactDenverScanKeepsItsTibiaWhole) {
+  FRACRECON_REQUIRE_SHARED(dir, "denver-vh-bones/VHF_surfaces");
+  CheckIntact(10, 7, dir);
 }
 
 }  // namespace
