@@ -203,14 +203,13 @@ int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& 
       return 1;
     }
   }
-  const auto evaluation = evaluate::EvaluateCase(case_dir, out);
+  // Loaded once: scored here, and its truth poses and surfaces give the
+  // candidates' TRE below.
+  const auto data = evaluate::LoadEvaluationData(case_dir, out);
+  const auto evaluation =
+      data.ok() ? evaluate::Evaluate(*data) : Result<evaluate::CaseEvaluation>(data.error());
   if (!evaluation.ok()) {
     std::fprintf(stderr, "%s\n", evaluation.error().ToString().c_str());
-    return 1;
-  }
-  const auto data = evaluate::LoadEvaluationData(case_dir, out);
-  if (!data.ok()) {
-    std::fprintf(stderr, "%s\n", data.error().ToString().c_str());
     return 1;
   }
   std::map<std::string, const solve::FragmentSolveResult*> by_id;

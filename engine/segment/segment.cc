@@ -260,6 +260,14 @@ class Grower {
   std::priority_queue<QueueItem> queue_;
 };
 
+// What the regions are (labels; -1 = none): the base, the tibial shaft piece
+// thickest at the proximal end of the field of view; the fibula, a clearly
+// thinner shaft; the talus, the most inferior large region that is no shaft.
+struct BoneRoles {
+  int base = -1, fibula = -1, talus = -1;
+  bool base_from_size = false;  // no region reaches the proximal end: the largest is the base
+};
+
 struct Contact {
   int64_t faces = 0;
   int64_t gap_faces = 0;  // faces with a fracture-gap voxel on either side
@@ -272,7 +280,7 @@ struct Contact {
 // contacts are where touching fragments meet, and stay as boundaries.
 int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& holes, const Mask& gaps,
                  const FloatVolume* depth, const ScanLevels& levels, const SegmentOptions& options,
-                 int label_count, const std::vector<int>& separate_bones) {
+                 int label_count, const BoneRoles& provisional) {
   const Eigen::Vector3i n = labels.geometry.size;
   std::map<std::pair<int, int>, Contact> contacts;
   std::vector<int64_t> volume(static_cast<size_t>(label_count) + 1, 0);
@@ -333,10 +341,22 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
   std::sort(order.begin(), order.end(), [](const auto& x, const auto& y) {
     return x.second.faces > y.second.faces || (x.second.faces == y.second.faces && x.first < y.first);
   });
-  // The talus and the fibula (SegmentOptions::joint_neck_fraction).
+  // The talus and the fibula of the grown regions stay separate bones
+  // (SegmentOptions::joint_neck_fraction), on an ankle scan only. Both or
+  // neither: a scan that shows no fibula beside the tibia is no ankle (a
+  // pelvis gives a "talus", its lowest large region, and the rule split its
+  // real fragments: FracSegNet mean Dice 0.899 -> 0.879). And the fibula is
+  // thinner than the tibia: a "fibula" deeper than the base is the tibia's
+  // own shaft, its proximal section taken by a piece split off it (an intact
+  // Denver scan lost its tibia to the rule so). Without a depth map every
+  // depth is 0 and the rule is off.
   std::vector<uint8_t> separate(static_cast<size_t>(label_count) + 1, 0);
-  for (const int l : separate_bones) {
-    if (l > 0 && l <= label_count) separate[static_cast<size_t>(l)] = 1;
+  const auto known = [&](int l) { return l > 0 && l <= label_count; };
+  if (options.joint_neck_fraction > 0 && known(provisional.base) && known(provisional.talus) &&
+      known(provisional.fibula) &&
+      max_depth[static_cast<size_t>(provisional.fibula)] < max_depth[static_cast<size_t>(provisional.base)]) {
+    separate[static_cast<size_t>(provisional.talus)] = 1;
+    separate[static_cast<size_t>(provisional.fibula)] = 1;
   }
   int merges = 0;
   for (const auto& [pair, contact] : order) {
@@ -356,8 +376,7 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
     if (mean_hu < dense_hu || (ratio < options.merge_contact_ratio && !thick_neck)) continue;
     // A contact along a fracture gap is a fracture, however dense the blur made it.
     if (static_cast<double>(contact.gap_faces) > options.merge_max_gap_share * static_cast<double>(contact.faces)) continue;
-    if (depth != nullptr && options.joint_neck_fraction > 0 &&
-        (separate[static_cast<size_t>(a)] || separate[static_cast<size_t>(b)])) {
+    if (separate[static_cast<size_t>(a)] || separate[static_cast<size_t>(b)]) {
       // Into a separate bone only through a neck about as deep as the
       // shallower of the two regions.
       const float shallower = std::min(max_depth[static_cast<size_t>(a)], max_depth[static_cast<size_t>(b)]);
@@ -538,14 +557,6 @@ std::map<int, RegionStats> CollectStats(const LabelVolume& labels) {
   return stats;
 }
 
-// What the regions are (labels; -1 = none): the base, the tibial shaft piece
-// thickest at the proximal end of the field of view; the fibula, a clearly
-// thinner shaft; the talus, the most inferior large region that is no shaft.
-struct BoneRoles {
-  int base = -1, fibula = -1, talus = -1;
-  bool base_from_size = false;  // no region reaches the proximal end: the largest is the base
-};
-
 // The regions of `stats` with at least min_voxels voxels, largest first;
 // *dropped (when given) counts the others.
 std::vector<int> RegionsBySize(const std::map<int, RegionStats>& stats, int64_t min_voxels, int* dropped) {
@@ -561,16 +572,6 @@ std::vector<int> RegionsBySize(const std::map<int, RegionStats>& stats, int64_t 
     return va > vb || (va == vb && a < b);
   });
   return by_size;
-}
-
-// Each label's deepest voxel (mm inside bone), indexed by label.
-std::vector<float> RegionMaxDepth(const LabelVolume& labels, const FloatVolume& depth, int label_count) {
-  std::vector<float> deepest(static_cast<size_t>(label_count) + 1, 0.0f);
-  for (size_t i = 0; i < labels.voxels.size(); ++i) {
-    const uint16_t l = labels.voxels[i];
-    if (l) deepest[l] = std::max(deepest[l], depth.voxels[i]);
-  }
-  return deepest;
 }
 
 Eigen::Vector3d WorldCentroid(const ImageGeometry& geometry, const RegionStats& s) {
@@ -814,29 +815,16 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
   progress.Report(0.7, "merging");
 
-  // The talus and the fibula as the grown regions show them: separate bones
-  // for the merge (SegmentOptions::joint_neck_fraction).
-  std::vector<int> separate_bones;
-  if (options.label_bones && options.joint_neck_fraction > 0 && depth) {
+  // The bones as the grown regions show them: the talus and the fibula stay
+  // separate bones in the merge (SegmentOptions::joint_neck_fraction).
+  BoneRoles provisional;
+  if (options.label_bones && options.joint_neck_fraction > 0) {
     std::map<int, RegionStats> grown = CollectStats(labels);
     const std::vector<int> by_size = RegionsBySize(grown, min_fragment_voxels, nullptr);
-    if (!by_size.empty()) {
-      const BoneRoles roles = IdentifyBones(labels, by_size, grown, options);
-      // Both or neither: a scan that shows no fibula beside the tibia is no
-      // ankle (a pelvis gives a "talus", its lowest large region, and the
-      // rule split its real fragments: FracSegNet mean Dice 0.899 -> 0.879).
-      // And the fibula is thinner than the tibia: a "fibula" deeper than the
-      // base is the tibia's own shaft, its proximal section taken by a piece
-      // split off it (an intact Denver scan lost its tibia to the rule so).
-      const std::vector<float> deepest = RegionMaxDepth(labels, *depth, label_count);
-      if (roles.talus > 0 && roles.fibula > 0 &&
-          deepest[static_cast<size_t>(roles.fibula)] < deepest[static_cast<size_t>(roles.base)]) {
-        separate_bones = {roles.talus, roles.fibula};
-      }
-    }
+    if (!by_size.empty()) provisional = IdentifyBones(labels, by_size, grown, options);
   }
   result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options,
-                               label_count, separate_bones);
+                               label_count, provisional);
   finish_step("merge");
   RefineBoundary(labels, smoothed,
                  EdgeModelOf(levels, options.boundary_level_fraction, options.boundary_thin_cortex),
