@@ -151,6 +151,8 @@ int main(int argc, char** argv) {
   app.add_flag("--segmented", segmented, "also classify segmented surfaces (nearest-truth-face labels)");
   app.add_flag("!--no-thin-cortex", seg_options.segment.boundary_thin_cortex,
                "segmentation: SegmentOptions::boundary_thin_cortex off (decision 0074)");
+  app.add_option("--core-neck", seg_options.segment.core_neck_fraction,
+                 "segmentation: SegmentOptions::core_neck_fraction (0 = off, decision 0077)");
   app.add_option("--joint-neck", seg_options.segment.joint_neck_fraction,
                  "segmentation: SegmentOptions::joint_neck_fraction (0 = off, decision 0075)");
   app.add_flag("--intact-from-segmentation", intact_from_segmentation,

@@ -158,9 +158,10 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
     total += s;
     totals.step_s[name] += s;
   }
-  std::printf("  steps:%s; total %.2f s, peak RSS %.0f MiB; seeds %d merges %d gap voxels %lld\n", steps.c_str(), total,
-              PeakRssMiB(), result->segmentation.seeds, result->segmentation.merges,
-              static_cast<long long>(result->segmentation.gap_voxels));
+  std::printf(
+      "  steps:%s; total %.2f s, peak RSS %.0f MiB; seeds %d merges %d neck cuts %d gap voxels %lld\n",
+      steps.c_str(), total, PeakRssMiB(), result->segmentation.seeds, result->segmentation.merges,
+      result->segmentation.neck_cuts, static_cast<long long>(result->segmentation.gap_voxels));
 
   // Voxel overlaps between truth and predicted labels.
   const LabelVolume& truth = c->fractured_labels;
@@ -277,9 +278,12 @@ int RunOne(const std::string& ct_path, const std::string& truth_path, double min
     total += s;
   }
   const auto& lv = result->segmentation.levels;
-  std::printf("  total %.2f s, peak RSS %.0f MiB; levels soft %.0f bone %.0f cortical %.0f HU; seeds %d merges %d; regions %zu\n",
-              total, PeakRssMiB(), lv.soft_tissue_hu, lv.bone_threshold_hu, lv.cortical_threshold_hu,
-              result->segmentation.seeds, result->segmentation.merges, result->regions.size());
+  std::printf(
+      "  total %.2f s, peak RSS %.0f MiB; levels soft %.0f bone %.0f cortical %.0f HU; seeds %d merges %d "
+      "neck cuts %d; regions %zu\n",
+      total, PeakRssMiB(), lv.soft_tissue_hu, lv.bone_threshold_hu, lv.cortical_threshold_hu,
+      result->segmentation.seeds, result->segmentation.merges, result->segmentation.neck_cuts,
+      result->regions.size());
   if (truth_path.empty()) return 0;
   auto truth = io::ReadLabelVolumeNifti(truth_path);
   if (!truth.ok()) {
@@ -330,6 +334,8 @@ int main(int argc, char** argv) {
   app.add_option("--boundary-level", g_options.segment.boundary_level_fraction, "SegmentOptions::boundary_level_fraction");
   app.add_option("--core-depth", g_options.segment.core_depth_mm, "SegmentOptions::core_depth_mm (0 = off)");
   app.add_option("--merge-gap-share", g_options.segment.merge_max_gap_share, "SegmentOptions::merge_max_gap_share");
+  app.add_option("--core-neck", g_options.segment.core_neck_fraction,
+                 "SegmentOptions::core_neck_fraction (0 = cores are not cut at necks)");
   app.add_option("--joint-neck", g_options.segment.joint_neck_fraction,
                  "SegmentOptions::joint_neck_fraction (0 = the talus and fibula merge like any region)");
   app.add_option("--gap-fraction", g_options.segment.gaps.contrast_fraction, "GapOptions::contrast_fraction");

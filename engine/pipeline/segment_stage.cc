@@ -109,6 +109,7 @@ Status WriteSegmentStage(const SegmentStageResult& result, const Volume& ct, con
         {"masked_background", levels.masked_background}}},
       {"seeds", result.segmentation.seeds},
       {"merges", result.segmentation.merges},
+      {"neck_cuts", result.segmentation.neck_cuts},
       {"dropped_specks", result.segmentation.dropped_specks},
       {"warnings", result.segmentation.warnings},
       {"fragments", regions},

@@ -15,6 +15,7 @@
 
 #include "engine/core/edge_level.h"
 #include "engine/core/voxel_sampling.h"
+#include "engine/segment/core_necks.h"
 #include "engine/segment/image_filters.h"
 
 namespace fracrecon::segment {
@@ -275,12 +276,32 @@ struct Contact {
   float max_depth_mm = 0;  // deepest face (the shallower side's depth)
 };
 
+// Whether the grown regions show an ankle: a talus and a fibula beside the
+// base, the fibula shallower than the base. Both or neither: a scan that
+// shows no fibula beside the tibia is no ankle (a pelvis gives a "talus", its
+// lowest large region, and the joint-neck rule split its real fragments:
+// FracSegNet mean Dice 0.899 -> 0.879). And the fibula is thinner than the
+// tibia: a "fibula" deeper than the base is the tibia's own shaft, its
+// proximal section taken by a piece split off it (an intact Denver scan lost
+// its tibia to the rule so).
+bool AnkleScan(const LabelVolume& labels, const FloatVolume& depth, const BoneRoles& roles) {
+  if (roles.base <= 0 || roles.talus <= 0 || roles.fibula <= 0) return false;
+  float base_depth = 0.0f, fibula_depth = 0.0f;
+  for (size_t i = 0; i < labels.voxels.size(); ++i) {
+    const int l = labels.voxels[i];
+    if (l == roles.base) base_depth = std::max(base_depth, depth.voxels[i]);
+    if (l == roles.fibula) fibula_depth = std::max(fibula_depth, depth.voxels[i]);
+  }
+  return fibula_depth < base_depth;
+}
+
 // Merges adjacent regions whose contact is both dense and wide (the same
 // fragment meeting itself through cancellous bone); thin or low-density
 // contacts are where touching fragments meet, and stay as boundaries.
 int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& holes, const Mask& gaps,
                  const FloatVolume* depth, const ScanLevels& levels, const SegmentOptions& options,
-                 int label_count, const BoneRoles& provisional) {
+                 int label_count, const BoneRoles& provisional,
+                 const std::vector<std::pair<int, int>>& necks) {
   const Eigen::Vector3i n = labels.geometry.size;
   std::map<std::pair<int, int>, Contact> contacts;
   std::vector<int64_t> volume(static_cast<size_t>(label_count) + 1, 0);
@@ -342,19 +363,11 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
     return x.second.faces > y.second.faces || (x.second.faces == y.second.faces && x.first < y.first);
   });
   // The talus and the fibula of the grown regions stay separate bones
-  // (SegmentOptions::joint_neck_fraction), on an ankle scan only. Both or
-  // neither: a scan that shows no fibula beside the tibia is no ankle (a
-  // pelvis gives a "talus", its lowest large region, and the rule split its
-  // real fragments: FracSegNet mean Dice 0.899 -> 0.879). And the fibula is
-  // thinner than the tibia: a "fibula" deeper than the base is the tibia's
-  // own shaft, its proximal section taken by a piece split off it (an intact
-  // Denver scan lost its tibia to the rule so). Without a depth map every
-  // depth is 0 and the rule is off.
+  // (SegmentOptions::joint_neck_fraction); `provisional` holds them on an
+  // ankle scan only (AnkleScan).
   std::vector<uint8_t> separate(static_cast<size_t>(label_count) + 1, 0);
   const auto known = [&](int l) { return l > 0 && l <= label_count; };
-  if (options.joint_neck_fraction > 0 && known(provisional.base) && known(provisional.talus) &&
-      known(provisional.fibula) &&
-      max_depth[static_cast<size_t>(provisional.fibula)] < max_depth[static_cast<size_t>(provisional.base)]) {
+  if (options.joint_neck_fraction > 0 && known(provisional.talus) && known(provisional.fibula)) {
     separate[static_cast<size_t>(provisional.talus)] = 1;
     separate[static_cast<size_t>(provisional.fibula)] = 1;
   }
@@ -376,12 +389,19 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
     if (mean_hu < dense_hu || (ratio < options.merge_contact_ratio && !thick_neck)) continue;
     // A contact along a fracture gap is a fracture, however dense the blur made it.
     if (static_cast<double>(contact.gap_faces) > options.merge_max_gap_share * static_cast<double>(contact.faces)) continue;
+    const float shallower = std::min(max_depth[static_cast<size_t>(a)], max_depth[static_cast<size_t>(b)]);
     if (separate[static_cast<size_t>(a)] || separate[static_cast<size_t>(b)]) {
       // Into a separate bone only through a neck about as deep as the
       // shallower of the two regions.
-      const float shallower = std::min(max_depth[static_cast<size_t>(a)], max_depth[static_cast<size_t>(b)]);
       if (contact.max_depth_mm < options.joint_neck_fraction * shallower) continue;
     }
+    // Regions whose cores were cut apart at a neck rejoin only through a
+    // contact as deep as the cut asked (decision 0077).
+    const bool necked = std::any_of(necks.begin(), necks.end(), [&](const std::pair<int, int>& x) {
+      const int p = find(x.first), q = find(x.second);
+      return (p == a && q == b) || (p == b && q == a);
+    });
+    if (necked && contact.max_depth_mm < options.core_neck_fraction * shallower) continue;
     const int keep = std::min(a, b), drop = std::max(a, b);
     separate[static_cast<size_t>(keep)] |= separate[static_cast<size_t>(drop)];
     parent[static_cast<size_t>(drop)] = keep;
@@ -718,8 +738,12 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   }
   const Mask box_candidates = Crop(candidates, box);
   const auto min_seed_voxels = static_cast<int64_t>(std::ceil(options.min_seed_mm3 / voxel_mm3));
-  FRACRECON_ASSIGN_OR_RETURN(Components seeds, ConnectedComponents(Crop(cortical, box), false, min_seed_voxels));
+  FRACRECON_ASSIGN_OR_RETURN(const Components cortical_seeds,
+                             ConnectedComponents(Crop(cortical, box), false, min_seed_voxels));
   std::optional<FloatVolume> depth;
+  std::optional<Components> cores;        // box grid
+  std::vector<uint8_t> cortical_in_core;  // per cortical seed: lies in a piece of bone that holds a core
+  std::optional<SplitCores> split;        // the cores cut at necks (decision 0077)
   if (options.core_depth_mm > 0) {
     // Depth inside bone, fracture gaps counted as outside. ITK's Maurer map
     // computes in float from indices relative to the image start, so its last
@@ -748,83 +772,116 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
     depth.emplace(ct.geometry, 0.0f);
     Paste(box_depth, box, *depth);
     const auto min_core_voxels = static_cast<int64_t>(std::ceil(options.min_core_mm3 / voxel_mm3));
-    FRACRECON_ASSIGN_OR_RETURN(Components cores, ConnectedComponents(core, false, min_core_voxels));
-    // Seeds: the cores, plus the cortical components lying in a piece of bone
-    // that holds no core (thin bone).
+    FRACRECON_ASSIGN_OR_RETURN(cores, ConnectedComponents(core, false, min_core_voxels));
+    // The cortical components lying in a piece of bone that holds no core
+    // (thin bone) stay seeds beside the cores.
     FRACRECON_ASSIGN_OR_RETURN(Components pieces, ConnectedComponents(bone, false, 1));
     std::vector<uint8_t> piece_has_core(pieces.voxels.size() + 1, 0);
     for (size_t i = 0; i < core.voxels.size(); ++i) {
-      if (cores.labels.voxels[i]) piece_has_core[pieces.labels.voxels[i]] = 1;
+      if (cores->labels.voxels[i]) piece_has_core[pieces.labels.voxels[i]] = 1;
     }
-    std::vector<uint8_t> has_core(seeds.voxels.size() + 1, 0);
+    cortical_in_core.assign(cortical_seeds.voxels.size() + 1, 0);
     for (size_t i = 0; i < core.voxels.size(); ++i) {
-      const uint16_t seed = seeds.labels.voxels[i];
-      if (seed && piece_has_core[pieces.labels.voxels[i]]) has_core[seed] = 1;
+      const uint16_t seed = cortical_seeds.labels.voxels[i];
+      if (seed && piece_has_core[pieces.labels.voxels[i]]) cortical_in_core[seed] = 1;
     }
-    std::vector<uint16_t> extra(seeds.voxels.size() + 1, 0);
-    int next = static_cast<int>(cores.voxels.size());
-    for (size_t l = 1; l < has_core.size(); ++l) {
-      if (!has_core[l] && next < 65535) extra[l] = static_cast<uint16_t>(++next);
+    if (options.core_neck_fraction > 0) {
+      FRACRECON_ASSIGN_OR_RETURN(
+          split, SplitCoresAtNecks(*cores, box_depth,
+                                   {.fraction = options.core_neck_fraction, .min_voxels = min_core_voxels}));
     }
-    for (size_t i = 0; i < core.voxels.size(); ++i) {
-      if (!cores.labels.voxels[i]) cores.labels.voxels[i] = extra[seeds.labels.voxels[i]];
+  }
+  // Seeds: the cores (or the cortical components without a depth map), plus
+  // the cortical components in thin bone; grown into the candidates; bone no
+  // seed reached (e.g. a small cancellous fragment) becomes regions of its own.
+  const auto min_fragment_voxels = static_cast<int64_t>(std::ceil(options.min_fragment_mm3 / voxel_mm3));
+  auto seed_and_grow = [&](const Components* core_seeds, LabelVolume& labels, int& label_count) -> Status {
+    LabelVolume box_seeds;
+    if (core_seeds == nullptr) {
+      box_seeds = cortical_seeds.labels;
+      label_count = static_cast<int>(cortical_seeds.voxels.size());
+    } else {
+      std::vector<uint16_t> extra(cortical_seeds.voxels.size() + 1, 0);
+      int next = static_cast<int>(core_seeds->voxels.size());
+      for (size_t l = 1; l < cortical_in_core.size(); ++l) {
+        if (!cortical_in_core[l] && next < 65535) extra[l] = static_cast<uint16_t>(++next);
+      }
+      box_seeds = core_seeds->labels;
+      for (size_t i = 0; i < box_seeds.voxels.size(); ++i) {
+        if (!box_seeds.voxels[i]) box_seeds.voxels[i] = extra[cortical_seeds.labels.voxels[i]];
+      }
+      label_count = next;
     }
-    seeds.labels = std::move(cores.labels);
-    seeds.voxels.resize(static_cast<size_t>(next));
-  }
-  {
-    LabelVolume full(ct.geometry, 0);
-    Paste(seeds.labels, box, full);
-    seeds.labels = std::move(full);
-  }
-  result.seeds = static_cast<int>(seeds.voxels.size());
-  if (result.seeds == 0) {
-    return MakeError(ErrorCode::kInvalidArgument,
-                     "no cortical bone found (threshold " + std::to_string(levels.cortical_threshold_hu) + " HU)");
-  }
+    result.seeds = label_count;
+    if (label_count == 0) {
+      return MakeError(
+          ErrorCode::kInvalidArgument,
+          "no cortical bone found (threshold " + std::to_string(levels.cortical_threshold_hu) + " HU)");
+    }
+    labels = LabelVolume(ct.geometry, 0);
+    Paste(box_seeds, box, labels);
+    const auto max_region_voxels =
+        options.max_region_mm3 > 0 ? static_cast<int64_t>(options.max_region_mm3 / voxel_mm3) : int64_t{0};
+    Grower(smoothed, candidates, holes, gaps, depth ? &*depth : nullptr, levels, options, labels)
+        .Run(label_count, max_region_voxels);
+    // Candidates lie inside the box (see the seeds above).
+    LabelVolume box_labels = Crop(labels, box);
+    Mask unreached(box_labels.geometry, 0);
+    ParallelVoxels(unreached.voxels.size(), [&](size_t begin, size_t end) {
+      for (size_t i = begin; i < end; ++i)
+        unreached.voxels[i] = box_candidates.voxels[i] && !box_labels.voxels[i];
+    });
+    FRACRECON_ASSIGN_OR_RETURN(Components orphans,
+                               ConnectedComponents(unreached, false, min_fragment_voxels));
+    if (label_count + orphans.voxels.size() > 65535) {
+      return MakeError(ErrorCode::kResourceExhausted, "more than 65535 bone regions");
+    }
+    ParallelVoxels(box_labels.voxels.size(), [&](size_t begin, size_t end) {
+      for (size_t i = begin; i < end; ++i) {
+        if (orphans.labels.voxels[i])
+          box_labels.voxels[i] = static_cast<uint16_t>(label_count + orphans.labels.voxels[i]);
+      }
+    });
+    Paste(box_labels, box, labels);
+    label_count += static_cast<int>(orphans.voxels.size());
+    return Status{};
+  };
+  // The bones as the grown regions show them: the talus and the fibula stay
+  // separate bones in the merge (SegmentOptions::joint_neck_fraction), and
+  // the cores are cut at necks (decision 0077), on an ankle scan only.
+  auto provisional_bones = [&](const LabelVolume& labels) {
+    BoneRoles roles;
+    if (!options.label_bones) return roles;
+    std::map<int, RegionStats> grown = CollectStats(labels);
+    const std::vector<int> by_size = RegionsBySize(grown, min_fragment_voxels, nullptr);
+    if (!by_size.empty()) roles = IdentifyBones(labels, by_size, grown, options);
+    return roles;
+  };
   finish_step("seeds");
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
   progress.Report(0.3, "growing");
 
-  LabelVolume labels = std::move(seeds.labels);
-  int label_count = result.seeds;
-  const auto max_region_voxels =
-      options.max_region_mm3 > 0 ? static_cast<int64_t>(options.max_region_mm3 / voxel_mm3) : int64_t{0};
-  Grower(smoothed, candidates, holes, gaps, depth ? &*depth : nullptr, levels, options, labels).Run(label_count, max_region_voxels);
-  // Bone that no cortical seed reached (e.g. a small cancellous fragment)
-  // becomes regions of its own.
-  // Candidates lie inside the box (see the seeds above).
-  LabelVolume box_labels = Crop(labels, box);
-  Mask unreached(box_labels.geometry, 0);
-  ParallelVoxels(unreached.voxels.size(), [&](size_t begin, size_t end) {
-    for (size_t i = begin; i < end; ++i) unreached.voxels[i] = box_candidates.voxels[i] && !box_labels.voxels[i];
-  });
-  const auto min_fragment_voxels = static_cast<int64_t>(std::ceil(options.min_fragment_mm3 / voxel_mm3));
-  FRACRECON_ASSIGN_OR_RETURN(Components orphans, ConnectedComponents(unreached, false, min_fragment_voxels));
-  if (label_count + orphans.voxels.size() > 65535) {
-    return MakeError(ErrorCode::kResourceExhausted, "more than 65535 bone regions");
+  LabelVolume labels;
+  int label_count = 0;
+  FRACRECON_RETURN_IF_ERROR(seed_and_grow(cores ? &*cores : nullptr, labels, label_count));
+  BoneRoles provisional = provisional_bones(labels);
+  bool ankle = depth && AnkleScan(labels, *depth, provisional);
+  std::vector<std::pair<int, int>> necks;  // seed labels kept apart at a neck
+  if (ankle && split && !split->necks.empty()) {
+    // A pelvis has real necks between parts of one bone (FracSegNet mean
+    // Dice 0.899 -> 0.835 with the cut everywhere): an ankle scan only.
+    FRACRECON_RETURN_IF_ERROR(seed_and_grow(&split->cores, labels, label_count));
+    necks = split->necks;
+    result.neck_cuts = static_cast<int>(necks.size());
+    provisional = provisional_bones(labels);
+    ankle = AnkleScan(labels, *depth, provisional);
   }
-  ParallelVoxels(box_labels.voxels.size(), [&](size_t begin, size_t end) {
-    for (size_t i = begin; i < end; ++i) {
-      if (orphans.labels.voxels[i]) box_labels.voxels[i] = static_cast<uint16_t>(label_count + orphans.labels.voxels[i]);
-    }
-  });
-  Paste(box_labels, box, labels);
-  label_count += static_cast<int>(orphans.voxels.size());
   finish_step("grow");
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
   progress.Report(0.7, "merging");
 
-  // The bones as the grown regions show them: the talus and the fibula stay
-  // separate bones in the merge (SegmentOptions::joint_neck_fraction).
-  BoneRoles provisional;
-  if (options.label_bones && options.joint_neck_fraction > 0) {
-    std::map<int, RegionStats> grown = CollectStats(labels);
-    const std::vector<int> by_size = RegionsBySize(grown, min_fragment_voxels, nullptr);
-    if (!by_size.empty()) provisional = IdentifyBones(labels, by_size, grown, options);
-  }
   result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options,
-                               label_count, provisional);
+                               label_count, ankle ? provisional : BoneRoles{}, necks);
   finish_step("merge");
   RefineBoundary(labels, smoothed,
                  EdgeModelOf(levels, options.boundary_level_fraction, options.boundary_thin_cortex),

@@ -52,6 +52,15 @@ struct SegmentOptions {
   // remain for thin bone without a core. 0 disables (cortical seeds only).
   double core_depth_mm = 2.0;
   double min_core_mm3 = 20.0;
+  // A core is also cut where two deep parts of it meet through a neck
+  // shallower than core_neck_fraction x the shallower part's deepest voxel
+  // (core_necks.h, decision 0077): a displaced fragment pressed broadly
+  // against the base touches it through a contact 4-5 mm deep, too deep for
+  // core_depth_mm, with 7-15 mm of bone behind it on each side. Only on an
+  // ankle scan (a talus and a fibula beside the base): a pelvis's parts meet
+  // through real necks (FracSegNet mean Dice 0.899 -> 0.835 with the cut
+  // everywhere). [0, 1); 0 = off.
+  double core_neck_fraction = 0.5;
   // A dense, gap-free contact also merges when it is a thick neck: its
   // deepest voxel is at least neck_merge_fraction of the shallower region's
   // deepest voxel (a bone's own neck, e.g. the talar neck, is nearly as thick
@@ -123,6 +132,7 @@ struct SegmentResult {
   ScanLevels levels;
   int seeds = 0;           // cortical seeds before merging
   int merges = 0;          // region merges performed
+  int neck_cuts = 0;       // pairs of cores cut apart at a neck (SegmentOptions::core_neck_fraction)
   int64_t gap_voxels = 0;  // fracture-gap voxels found (fracture_gaps.h)
   int dropped_specks = 0;
   std::vector<std::string> warnings;

@@ -119,6 +119,15 @@ TEST(SegmentPhantomTest, SeedThreeSixFragmentsOneOnTheTalus) {
   CheckCase(3, 6, {.count = true, .dice = false, .bones = true});
 }
 
+// Three fragments; F2 (36 cm³), displaced 30 mm and turned 64°, is pressed
+// against the base over a broad face: the contact is some 5 mm deep, the two
+// pieces 13-15 mm, so their cores connected and they grew as one region
+// (the base's Dice 0.62) until the cores were cut at necks (decision 0077).
+// Count, Dice and bone separation held.
+TEST(SegmentPhantomTest, SeedSixThreeFragmentsOnePressedOnTheBase) {
+  CheckCase(6, 3, {.count = true, .dice = true, .bones = true});
+}
+
 // Three fragments: count and bone separation held.
 TEST(SegmentPhantomTest, SeedTenThreeFragments) { CheckCase(10, 3, {.count = true, .dice = false, .bones = true}); }
 
