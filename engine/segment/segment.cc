@@ -786,9 +786,11 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
       if (seed && piece_has_core[pieces.labels.voxels[i]]) cortical_in_core[seed] = 1;
     }
     if (options.core_neck_fraction > 0) {
+      finish_step("seeds");
       FRACRECON_ASSIGN_OR_RETURN(
           split, SplitCoresAtNecks(*cores, box_depth,
                                    {.fraction = options.core_neck_fraction, .min_voxels = min_core_voxels}));
+      finish_step("necks");
     }
   }
   // Seeds: the cores (or the cortical components without a depth map), plus
@@ -857,7 +859,7 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
     if (!by_size.empty()) roles = IdentifyBones(labels, by_size, grown, options);
     return roles;
   };
-  finish_step("seeds");
+  if (!split) finish_step("seeds");
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
   progress.Report(0.3, "growing");
 
@@ -866,6 +868,7 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   FRACRECON_RETURN_IF_ERROR(seed_and_grow(cores ? &*cores : nullptr, labels, label_count));
   BoneRoles provisional = provisional_bones(labels);
   bool ankle = depth && AnkleScan(labels, *depth, provisional);
+  finish_step("grow");
   std::vector<std::pair<int, int>> necks;  // seed labels kept apart at a neck
   if (ankle && split && !split->necks.empty()) {
     // A pelvis has real necks between parts of one bone (FracSegNet mean
@@ -875,8 +878,8 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
     result.neck_cuts = static_cast<int>(necks.size());
     provisional = provisional_bones(labels);
     ankle = AnkleScan(labels, *depth, provisional);
+    finish_step("regrow");
   }
-  finish_step("grow");
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
   progress.Report(0.7, "merging");
 
