@@ -284,15 +284,21 @@ struct Contact {
 // tibia: a "fibula" deeper than the base is the tibia's own shaft, its
 // proximal section taken by a piece split off it (an intact Denver scan lost
 // its tibia to the rule so).
-bool AnkleScan(const LabelVolume& labels, const FloatVolume& depth, const BoneRoles& roles) {
-  if (roles.base <= 0 || roles.talus <= 0 || roles.fibula <= 0) return false;
-  float base_depth = 0.0f, fibula_depth = 0.0f;
+// `max_depth[l]`: region l's deepest voxel (mm).
+bool AnkleScan(const BoneRoles& roles, const std::vector<float>& max_depth) {
+  const auto known = [&](int l) { return l > 0 && static_cast<size_t>(l) < max_depth.size(); };
+  return known(roles.base) && known(roles.talus) && known(roles.fibula) &&
+         max_depth[static_cast<size_t>(roles.fibula)] < max_depth[static_cast<size_t>(roles.base)];
+}
+
+// Each region's deepest voxel (mm), indexed by label 0..label_count.
+std::vector<float> RegionMaxDepths(const LabelVolume& labels, const FloatVolume& depth, int label_count) {
+  std::vector<float> max_depth(static_cast<size_t>(label_count) + 1, 0.0f);
   for (size_t i = 0; i < labels.voxels.size(); ++i) {
-    const int l = labels.voxels[i];
-    if (l == roles.base) base_depth = std::max(base_depth, depth.voxels[i]);
-    if (l == roles.fibula) fibula_depth = std::max(fibula_depth, depth.voxels[i]);
+    float& d = max_depth[labels.voxels[i]];
+    d = std::max(d, depth.voxels[i]);
   }
-  return fibula_depth < base_depth;
+  return max_depth;
 }
 
 // Merges adjacent regions whose contact is both dense and wide (the same
@@ -363,11 +369,10 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
     return x.second.faces > y.second.faces || (x.second.faces == y.second.faces && x.first < y.first);
   });
   // The talus and the fibula of the grown regions stay separate bones
-  // (SegmentOptions::joint_neck_fraction); `provisional` holds them on an
-  // ankle scan only (AnkleScan).
+  // (SegmentOptions::joint_neck_fraction), on an ankle scan only. Without a
+  // depth map every depth is 0 and the rule is off.
   std::vector<uint8_t> separate(static_cast<size_t>(label_count) + 1, 0);
-  const auto known = [&](int l) { return l > 0 && l <= label_count; };
-  if (options.joint_neck_fraction > 0 && known(provisional.talus) && known(provisional.fibula)) {
+  if (options.joint_neck_fraction > 0 && AnkleScan(provisional, max_depth)) {
     separate[static_cast<size_t>(provisional.talus)] = 1;
     separate[static_cast<size_t>(provisional.fibula)] = 1;
   }
@@ -383,25 +388,24 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
     // voxels, so a contact through a fracture line sits near the bone threshold.
     const double dense_hu = levels.bone_threshold_hu +
         options.merge_density_fraction * (std::min(interior_hu(a), interior_hu(b)) - levels.bone_threshold_hu);
+    const float shallower = std::min(max_depth[static_cast<size_t>(a)], max_depth[static_cast<size_t>(b)]);
     const bool thick_neck = depth != nullptr && options.neck_merge_fraction > 0 &&
-        contact.max_depth_mm >= options.neck_merge_fraction *
-                                    std::min(max_depth[static_cast<size_t>(a)], max_depth[static_cast<size_t>(b)]);
+                            contact.max_depth_mm >= options.neck_merge_fraction * shallower;
     if (mean_hu < dense_hu || (ratio < options.merge_contact_ratio && !thick_neck)) continue;
     // A contact along a fracture gap is a fracture, however dense the blur made it.
     if (static_cast<double>(contact.gap_faces) > options.merge_max_gap_share * static_cast<double>(contact.faces)) continue;
-    const float shallower = std::min(max_depth[static_cast<size_t>(a)], max_depth[static_cast<size_t>(b)]);
-    if (separate[static_cast<size_t>(a)] || separate[static_cast<size_t>(b)]) {
-      // Into a separate bone only through a neck about as deep as the
-      // shallower of the two regions.
-      if (contact.max_depth_mm < options.joint_neck_fraction * shallower) continue;
-    }
-    // Regions whose cores were cut apart at a neck rejoin only through a
-    // contact as deep as the cut asked (decision 0077).
+    // Into a separate bone only through a neck about as deep as the
+    // shallower of the two regions; and regions whose cores were cut apart at
+    // a neck rejoin only through a contact as deep as the cut asked (decision 0077).
     const bool necked = std::any_of(necks.begin(), necks.end(), [&](const std::pair<int, int>& x) {
       const int p = find(x.first), q = find(x.second);
       return (p == a && q == b) || (p == b && q == a);
     });
-    if (necked && contact.max_depth_mm < options.core_neck_fraction * shallower) continue;
+    const double neck_fraction = std::max(separate[static_cast<size_t>(a)] || separate[static_cast<size_t>(b)]
+                                              ? options.joint_neck_fraction
+                                              : 0.0,
+                                          necked ? options.core_neck_fraction : 0.0);
+    if (contact.max_depth_mm < neck_fraction * shallower) continue;
     const int keep = std::min(a, b), drop = std::max(a, b);
     separate[static_cast<size_t>(keep)] |= separate[static_cast<size_t>(drop)];
     parent[static_cast<size_t>(drop)] = keep;
@@ -743,7 +747,8 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   std::optional<FloatVolume> depth;
   std::optional<Components> cores;        // box grid
   std::vector<uint8_t> cortical_in_core;  // per cortical seed: lies in a piece of bone that holds a core
-  std::optional<SplitCores> split;        // the cores cut at necks (decision 0077)
+  FloatVolume box_depth;                  // depth on the box grid
+  const auto min_core_voxels = static_cast<int64_t>(std::ceil(options.min_core_mm3 / voxel_mm3));
   if (options.core_depth_mm > 0) {
     // Depth inside bone, fracture gaps counted as outside. ITK's Maurer map
     // computes in float from indices relative to the image start, so its last
@@ -754,9 +759,9 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
     const Mask depth_gaps = Crop(gaps, depth_box);
     Mask depth_bone(depth_candidates.geometry, 0);
     ParallelVoxels(depth_bone.voxels.size(), [&](size_t begin, size_t end) {
-      for (size_t i = begin; i < end; ++i) depth_bone.voxels[i] = depth_candidates.voxels[i] && !depth_gaps.voxels[i];
+      for (size_t i = begin; i < end; ++i)
+        depth_bone.voxels[i] = depth_candidates.voxels[i] && !depth_gaps.voxels[i];
     });
-    FloatVolume box_depth;
     {
       FRACRECON_ASSIGN_OR_RETURN(FloatVolume depth_map, SignedDistance(depth_bone));
       box_depth = Crop(depth_map, box);  // box is also an index box of depth_box's grid
@@ -771,7 +776,6 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
     });
     depth.emplace(ct.geometry, 0.0f);
     Paste(box_depth, box, *depth);
-    const auto min_core_voxels = static_cast<int64_t>(std::ceil(options.min_core_mm3 / voxel_mm3));
     FRACRECON_ASSIGN_OR_RETURN(cores, ConnectedComponents(core, false, min_core_voxels));
     // The cortical components lying in a piece of bone that holds no core
     // (thin bone) stay seeds beside the cores.
@@ -785,14 +789,16 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
       const uint16_t seed = cortical_seeds.labels.voxels[i];
       if (seed && piece_has_core[pieces.labels.voxels[i]]) cortical_in_core[seed] = 1;
     }
-    if (options.core_neck_fraction > 0) {
-      finish_step("seeds");
-      FRACRECON_ASSIGN_OR_RETURN(
-          split, SplitCoresAtNecks(*cores, box_depth,
-                                   {.fraction = options.core_neck_fraction, .min_voxels = min_core_voxels}));
-      finish_step("necks");
-    }
   }
+  finish_step("seeds");
+  std::optional<SplitCores> split;  // the cores cut at necks (decision 0077)
+  if (cores && options.core_neck_fraction > 0) {
+    FRACRECON_ASSIGN_OR_RETURN(
+        split, SplitCoresAtNecks(*cores, box_depth,
+                                 {.fraction = options.core_neck_fraction, .min_voxels = min_core_voxels}));
+    finish_step("necks");
+  }
+  box_depth = FloatVolume{};  // the whole-grid `depth` serves from here on
   // Seeds: the cores (or the cortical components without a depth map), plus
   // the cortical components in thin bone; grown into the candidates; bone no
   // seed reached (e.g. a small cancellous fragment) becomes regions of its own.
@@ -859,32 +865,31 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
     if (!by_size.empty()) roles = IdentifyBones(labels, by_size, grown, options);
     return roles;
   };
-  if (!split) finish_step("seeds");
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
   progress.Report(0.3, "growing");
 
   LabelVolume labels;
   int label_count = 0;
   FRACRECON_RETURN_IF_ERROR(seed_and_grow(cores ? &*cores : nullptr, labels, label_count));
-  BoneRoles provisional = provisional_bones(labels);
-  bool ankle = depth && AnkleScan(labels, *depth, provisional);
+  const bool cut_any = split && !split->necks.empty();
+  BoneRoles provisional;
+  if (options.joint_neck_fraction > 0 || cut_any) provisional = provisional_bones(labels);
   finish_step("grow");
   std::vector<std::pair<int, int>> necks;  // seed labels kept apart at a neck
-  if (ankle && split && !split->necks.empty()) {
+  if (cut_any && AnkleScan(provisional, RegionMaxDepths(labels, *depth, label_count))) {
     // A pelvis has real necks between parts of one bone (FracSegNet mean
     // Dice 0.899 -> 0.835 with the cut everywhere): an ankle scan only.
     FRACRECON_RETURN_IF_ERROR(seed_and_grow(&split->cores, labels, label_count));
     necks = split->necks;
     result.neck_cuts = static_cast<int>(necks.size());
     provisional = provisional_bones(labels);
-    ankle = AnkleScan(labels, *depth, provisional);
     finish_step("regrow");
   }
   FRACRECON_RETURN_IF_ERROR(progress.CheckCancelled("segmentation"));
   progress.Report(0.7, "merging");
 
   result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options,
-                               label_count, ankle ? provisional : BoneRoles{}, necks);
+                               label_count, provisional, necks);
   finish_step("merge");
   RefineBoundary(labels, smoothed,
                  EdgeModelOf(levels, options.boundary_level_fraction, options.boundary_thin_cortex),

@@ -46,13 +46,17 @@ bool Ball(double x, double y, double z, double cx, double r) {
   return (x - cx) * (x - cx) + y * y + z * z <= r * r;
 }
 
+// Two 9 mm balls centred at x = -c and x = +c.
+Fixture TwoBalls(double c) {
+  return MakeBone([c](double x, double y, double z) { return Ball(x, y, z, -c, 9) || Ball(x, y, z, c, 9); });
+}
+
 // Two 9 mm balls overlapping in a lens of radius 3.7 mm: a fragment pressed
 // into the base over a broad face. The lens is deeper than the 2 mm cores, so
 // the cores connect; against the balls' 9 mm (ratio 0.41) it is a neck, and
 // the split gives each ball its own core, with the pair recorded.
 TEST(CoreNecks, TwoBallsPressedTogetherGetACoreEach) {
-  const Fixture f =
-      MakeBone([](double x, double y, double z) { return Ball(x, y, z, -8.2, 9) || Ball(x, y, z, 8.2, 9); });
+  const Fixture f = TwoBalls(8.2);
   ASSERT_EQ(f.cores.voxels.size(), 1u);
   const auto split = SplitCoresAtNecks(f.cores, f.depth, {.fraction = 0.5, .min_voxels = 20});
   ASSERT_TRUE(split.ok());
@@ -82,8 +86,7 @@ TEST(CoreNecks, TwoBallsPressedTogetherGetACoreEach) {
 // 7.8 mm deep, 0.87 of the balls) and one with a bumpy surface (a ball with small balls on it)
 // are one piece each: no neck shallower than half the depth behind it.
 TEST(CoreNecks, ABroadWaistAndSurfaceBumpsAreNotNecks) {
-  const Fixture waist =
-      MakeBone([](double x, double y, double z) { return Ball(x, y, z, -4.5, 9) || Ball(x, y, z, 4.5, 9); });
+  const Fixture waist = TwoBalls(4.5);
   ASSERT_EQ(waist.cores.voxels.size(), 1u);
   const auto a = SplitCoresAtNecks(waist.cores, waist.depth, {.fraction = 0.5, .min_voxels = 20});
   ASSERT_TRUE(a.ok());
