@@ -82,13 +82,14 @@ class ServerProcess {
     // The line: "fracrecond listening grpc=127.0.0.1:PORT http=127.0.0.1:PORT ...".
     const std::regex listening(R"(fracrecond listening grpc=[^:\s]+:(\d+) http=[^:\s]+:(-?\d+))");
     const auto deadline = std::chrono::steady_clock::now() + options.start_timeout;
+    std::string s;  // what this start printed so far
     while (std::chrono::steady_clock::now() < deadline) {
       std::ifstream in(options.log_file, std::ios::binary);
       in.seekg(static_cast<std::streamoff>(log_size));
       std::stringstream text;
       text << in.rdbuf();
       std::smatch m;
-      const std::string s = text.str();
+      s = text.str();
       if (std::regex_search(s, m, listening)) {
         server->grpc_port_ = std::stoi(m[1]);
         server->http_port_ = std::stoi(m[2]);
@@ -102,7 +103,12 @@ class ServerProcess {
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
-    if (why != nullptr) *why = "fracrecond did not say it was listening within the timeout";
+    if (why != nullptr) {
+      // What it printed instead (the end of it): a torn or missing line shows here.
+      constexpr size_t kShown = 4096;
+      *why = "fracrecond did not say it was listening within the timeout; it printed:\n" +
+             (s.size() > kShown ? "..." + s.substr(s.size() - kShown) : s);
+    }
     return nullptr;  // the destructor kills it
   }
 
