@@ -189,6 +189,13 @@ int main(int argc, char** argv) {
   app.add_flag("--no-intact-articular", no_intact_articular, "no articular training from the intact scan");
   app.add_flag("--fragment-articular", fragment_articular, "articular training from the fragments too");
   app.add_option("--rim-growth", copt.coarse.rim_growth_mm, "coarse surfaces: fracture growth into ridge bands, mm");
+  app.add_option("--fine-rim-growth", copt.fine_rim_growth_mm,
+                 "fine surfaces: fracture growth into ridge bands, mm (0 = off, decision 0078)");
+  app.add_option("--fine-rim-split-lead", copt.fine_rim_split_lead_mm,
+                 "fine surfaces: ridge band split, fracture's lead (mm); negative: no split");
+  app.add_option("--dense-quantile", copt.dense_quantile,
+                 "quantile of the dense-layer peak read as the cortex's level (0.5 = before decision 0078)")
+      ->check(CLI::Range(0.01, 0.99));
   app.add_option("--coarse-purity", copt.coarse.vote_min_purity, "coarse surfaces: patch vote purity");
   app.add_option("--coarse-edge", copt.coarse.min_mean_edge_mm, "mean edge (mm) from which a surface is coarse");
   bool coarse_no_align = false;
@@ -238,7 +245,7 @@ int main(int argc, char** argv) {
       if (intact_diagnostics) {
         const auto ip = classify::SampleFaceProfiles(intact_mesh, pc->intact_ct, copt.profile);
         const auto ix = classify::ComputeProfileFeatures(ip.hu, copt.profile);
-        const auto ref = classify::EstimateScanReference(ip, ix, copt.profile);
+        const auto ref = classify::EstimateScanReference(ip, ix, copt.profile, {}, copt.dense_quantile);
         const std::vector<int> labels =
             classify::IntactTrainingLabels(intact_mesh, pc->intact_ct, ip, ix, ref, copt.intact_labels);
         const std::vector<int> truth = IntactSurfaceTruth(*pc, intact_mesh);

@@ -127,12 +127,12 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
     train_y.insert(train_y.end(), y.begin(), y.end());
   };
   const bool use_intact = options.train_from_intact && input.intact_ct != nullptr;
-  double intact_cortical_hu = 0.0;  // 0: not measured
+  double intact_thin_hu = 0.0, intact_typical_hu = 0.0;  // cortical levels; 0: not measured
   if (use_intact) {
     const bool intact_coarse = partition::MeanEdgeLength(*input.intact_surface) >= options.coarse.min_mean_edge_mm;
     const FaceProfiles ip = SampleFaceProfiles(*input.intact_surface, *input.intact_ct, ProfileFor(intact_coarse));
     const FeatureMatrix ix = ComputeProfileFeatures(ip.hu, po);
-    summary.intact_reference = EstimateScanReference(ip, ix, po);
+    summary.intact_reference = EstimateScanReference(ip, ix, po, {}, options.dense_quantile);
     std::vector<int> labels = IntactTrainingLabels(*input.intact_surface, *input.intact_ct, ip, ix,
                                                    summary.intact_reference, options.intact_labels);
     const std::vector<uint8_t> cut = FieldOfViewCutFaces(ip.centroids, ip.normals, *input.intact_ct,
@@ -148,7 +148,10 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
       for (size_t f = 0; f < labels.size(); ++f) {
         if (labels[f] == static_cast<int>(SurfaceClass::kPeriosteal)) peaks.push_back(ix(static_cast<Eigen::Index>(f), kPeakIn));
       }
-      if (!peaks.empty()) intact_cortical_hu = Quantile(peaks, 0.5);
+      if (!peaks.empty()) {
+        intact_thin_hu = Quantile(peaks, options.dense_quantile);
+        intact_typical_hu = Quantile(peaks, 0.5);
+      }
     }
     AddBoxLabels(input.training_boxes, true, ip.centroids, labels, summary.training_boxes);
     append(ix, labels);
@@ -172,8 +175,9 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
       peaks[static_cast<size_t>(r)] = pooled(r, kPeakIn);
       deep[static_cast<size_t>(r)] = pooled(r, kDeepMean);
     }
-    const double cortical = intact_cortical_hu != 0.0 ? intact_cortical_hu : Quantile(peaks, 0.75);
-    summary.self_training = SelfTrainingSplit(Quantile(deep, 0.5), cortical, options.self_training);
+    double thin = intact_thin_hu, typical = intact_typical_hu;
+    if (thin == 0.0) thin = typical = Quantile(peaks, 0.75);
+    summary.self_training = SelfTrainingSplit(Quantile(deep, 0.5), thin, typical, options.self_training);
     FaceProfiles stacked;
     stacked.hu.resize(pooled_rows, po.SampleCount());
     Eigen::Index r = 0;
@@ -185,7 +189,7 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
     for (Eigen::Index q = 0; q < pooled_rows; ++q) {
       mask[static_cast<size_t>(q)] = pooled(q, kPeakIn) > summary.self_training.split_hu;
     }
-    summary.fractured_reference = EstimateScanReference(stacked, pooled, po, mask);
+    summary.fractured_reference = EstimateScanReference(stacked, pooled, po, mask, options.dense_quantile);
   }
   if (options.train_from_fragments) {
     std::vector<int> labels =
@@ -298,9 +302,10 @@ Result<ClassifyResult> ClassifyFragments(const ClassifyInput& input, const Class
     fc.patches_voted = VotePatches(fc.face_patch, fc.patch_count, areas, fc.face_class, vote, &nb);
     fc.mean_edge_mm = w.partition.mean_edge_mm;
     fc.coarse = w.coarse;
-    fc.rim_grown_mm2 = GrowFractureIntoRidges(nb, w.profiles.centroids, areas, w.partition.face_ridge,
-                                              w.coarse ? options.coarse.rim_growth_mm : 0.0, fc.face_class,
-                                              options.coarse.rim_split_lead_mm);
+    fc.rim_grown_mm2 = GrowFractureIntoRidges(
+        nb, w.profiles.centroids, areas, w.partition.face_ridge,
+        w.coarse ? options.coarse.rim_growth_mm : options.fine_rim_growth_mm, fc.face_class,
+        w.coarse ? options.coarse.rim_split_lead_mm : options.fine_rim_split_lead_mm);
     for (size_t f = 0; f < w.fov_cut.size(); ++f) {
       if (w.fov_cut[f] == 0) continue;
       fc.face_class[f] = SurfaceClass::kPeriosteal;

@@ -19,6 +19,7 @@
 #include "engine/classify/gaussian_class_model.h"
 #include "engine/classify/intensity_profile.h"
 #include "engine/classify/label_regularization.h"
+#include "engine/classify/scan_reference.h"
 #include "engine/classify/training_labels.h"
 #include "engine/core/mesh.h"
 #include "engine/core/progress.h"
@@ -125,6 +126,20 @@ struct ClassifyOptions {
   // accuracy 0.9263 -> 0.9310, articular recall 0.844 -> 0.900; under noise
   // x2 +150 HU 0.9149 -> 0.9249, articular 0.689 -> 0.856.
   PatchVoteOptions vote{.min_purity = 0.55, .min_region_mm2 = 150.0, .continuations_only = true};
+  // The quantile of the dense-layer peak read as the cortex's level (the
+  // scan references and the self-training split), valid (0, 1); see
+  // kDenseLevelQuantile (decision 0078).
+  double dense_quantile = kDenseLevelQuantile;
+  // Rim growth on fine surfaces (those not coarse; decision 0078): where a
+  // fracture surface meets the periosteum, its faces within about a cortex
+  // thickness of the crest read cortical (the inward profile runs along the
+  // cut cortex), and the vote leaves that band to the periosteal patch
+  // beside it. GrowFractureIntoRidges gives the crest's ridge band to
+  // whichever side is nearer (lead 0), as the truth does. bench_classify,
+  // truth surfaces, 10 seeds: total fracture area -1.8 to -5.5 % per case
+  // without it, -2.5 to +1.4 % with it. Valid [0, 10]; 0 disables.
+  double fine_rim_growth_mm = 2.0;
+  double fine_rim_split_lead_mm = 0.0;  // as CoarseSurfaceOptions::rim_split_lead_mm
   // Settings for coarse surfaces (decision 0035): a surface extracted from
   // labels, smoothed and decimated (the pipeline's; mean edge ~1.2 mm on the
   // small phantom) has its edges rounded over 1-2 mm and lies a fraction of

@@ -37,7 +37,9 @@ FeatureMatrix ComputeProfileFeatures(const Eigen::MatrixXf& hu, const ProfileOpt
 // tolerances, never as class boundaries.
 struct ScanReference {
   double soft_hu = 0.0;   // median outside HU (t in [-4, -2.5]) of outer-surface faces
-  double dense_hu = 0.0;  // median kPeakIn of outer-surface faces
+  // A low quantile (kDenseLevelQuantile) of kPeakIn over outer-surface
+  // faces: the level of the thin cortex, not of the shaft (decision 0078).
+  double dense_hu = 0.0;
   double Contrast() const { return dense_hu - soft_hu; }
 };
 

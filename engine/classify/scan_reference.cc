@@ -13,7 +13,8 @@ double Quantile(std::vector<double> v, double q) {
 }
 
 ScanReference EstimateScanReference(const FaceProfiles& profiles, const FeatureMatrix& features,
-                                    const ProfileOptions& o, const std::vector<uint8_t>& mask) {
+                                    const ProfileOptions& o, const std::vector<uint8_t>& mask,
+                                    double dense_quantile) {
   std::vector<double> soft, dense;
   int lo = std::max(0, static_cast<int>(std::ceil((-4.0 - o.begin_mm) / o.step_mm)));
   int hi = std::max(lo, static_cast<int>(std::floor((-2.5 - o.begin_mm) / o.step_mm)));
@@ -25,7 +26,7 @@ ScanReference EstimateScanReference(const FaceProfiles& profiles, const FeatureM
     soft.push_back(s / (hi - lo + 1));
     dense.push_back(features(f, kPeakIn));
   }
-  return {.soft_hu = Quantile(soft, 0.5), .dense_hu = Quantile(dense, 0.5)};
+  return {.soft_hu = Quantile(soft, 0.5), .dense_hu = Quantile(dense, dense_quantile)};
 }
 
 double OtsuThreshold(std::vector<double> v) {

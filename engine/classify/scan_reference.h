@@ -10,11 +10,26 @@
 
 namespace fracrecon::classify {
 
+// The quantile of the dense-layer peak (kPeakIn) that stands for "the
+// cortex" wherever a level of it is needed: the dense reference, and the
+// cortical level the self-training split is drawn to (decision 0078). Not the
+// median: at fine voxels the 4 mm shaft cortex reads its full density while
+// the 0.8 mm metaphyseal cortex and the subchondral plate are blurred by the
+// scanner to about half of it, and the shaft is half the surface or more.
+// With the median (the clinical-size phantom, 0.4 mm voxels) the articular
+// gate, drawn as a fraction of the contrast, refused every plate face and
+// the split put the thin cortex among the cancellous training faces:
+// accuracy 0.744, fracture area +60 to +77 % per case. The lower quartile is
+// the thin cortex's level at both sizes, and far from that cliff (0.4 and
+// 0.1 gave the same as 0.25 there; 0.5 did not).
+inline constexpr double kDenseLevelQuantile = 0.25;
+
 // ScanReference (profile_features.h) from the profiles and features of the
 // faces with mask[f] != 0 (mask empty: all faces). soft = median HU over
-// t in [-4, -2.5] mm, dense = median kPeakIn.
+// t in [-4, -2.5] mm, dense = the dense_quantile quantile of kPeakIn.
 ScanReference EstimateScanReference(const FaceProfiles& profiles, const FeatureMatrix& features,
-                                    const ProfileOptions& options, const std::vector<uint8_t>& mask = {});
+                                    const ProfileOptions& options, const std::vector<uint8_t>& mask = {},
+                                    double dense_quantile = kDenseLevelQuantile);
 
 // Threshold maximising the between-class variance of `values` (256 bins over
 // the 1st..99th percentile range). Returns the median for fewer than 2 values

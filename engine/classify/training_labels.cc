@@ -38,14 +38,17 @@ std::vector<int> IntactTrainingLabels(const Mesh& intact, const Volume& ct, cons
   return labels;
 }
 
-SelfTrainingThresholds SelfTrainingSplit(double interior_hu, double cortical_hu, const SelfTrainingOptions& o) {
+SelfTrainingThresholds SelfTrainingSplit(double interior_hu, double thin_cortical_hu,
+                                         double typical_cortical_hu, const SelfTrainingOptions& o) {
   SelfTrainingThresholds t;
   t.interior_hu = interior_hu;
-  t.cortical_hu = cortical_hu;
-  const double span = std::max(cortical_hu - interior_hu, 1.0);
-  t.split_hu = interior_hu + o.split_fraction * span;
-  t.cortical_above_hu = t.split_hu + o.margin_fraction * span;
-  t.cancellous_below_hu = t.split_hu - o.margin_fraction * span;
+  t.thin_cortical_hu = thin_cortical_hu;
+  t.typical_cortical_hu = typical_cortical_hu;
+  const double thin_span = std::max(thin_cortical_hu - interior_hu, 1.0);
+  const double typical_span = std::max(typical_cortical_hu - interior_hu, 1.0);
+  t.split_hu = interior_hu + o.split_fraction * thin_span;
+  t.cancellous_below_hu = t.split_hu - o.margin_fraction * thin_span;
+  t.cortical_above_hu = interior_hu + (o.split_fraction + o.margin_fraction) * typical_span;
   return t;
 }
 

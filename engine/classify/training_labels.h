@@ -74,21 +74,35 @@ struct SelfTrainingOptions {
   double articular_max_normal_z = -0.5;
 };
 
-// The two levels the split is drawn between, both measured on the scan:
+// The levels the split is drawn between, all measured on the scan:
 // interior = median kDeepMean of the fragments' faces (the bone 3-6 mm
-// beneath any surface: cancellous or marrow); cortical = median kPeakIn of
-// the intact tibia's periosteal training faces, or without an intact scan
-// the 75th percentile of the fragments' kPeakIn. (Otsu's threshold on the
-// pooled peaks was tried first: with a thick-cortex shaft fragment it split
-// thick from thin cortex instead of cortex from cancellous bone.)
+// beneath any surface: cancellous or marrow); two cortical levels from the
+// intact tibia's periosteal training faces' kPeakIn: `thin_cortical_hu` at
+// ClassifyOptions::dense_quantile (the lower quartile: the thin cortex) and
+// `typical_cortical_hu` at the median. Without an intact scan both are the
+// 75th percentile of the fragments' kPeakIn (not measured at fine voxels;
+// decision 0078). (Otsu's threshold on the pooled peaks was tried first:
+// with a thick-cortex shaft fragment it split thick from thin cortex instead
+// of cortex from cancellous bone.)
+//
+// Each side is drawn from the level that bounds it (decision 0078): a face is
+// obviously cancellous when its peak lies well below even the thin cortex's
+// split, and obviously cortical when it lies well above the typical
+// cortex's. At coarse voxels the two levels nearly agree; at fine ones the
+// shaft reads about twice the thin cortex, and a split from the median alone
+// put thin cortex among the cancellous examples (clinical-size phantom:
+// fracture area +60 to +77 % per case), while one from the thin level alone
+// let cut-cortex rim faces in as cortical examples.
 struct SelfTrainingThresholds {
   double interior_hu = 0.0;
-  double cortical_hu = 0.0;
-  double split_hu = 0.0;
+  double thin_cortical_hu = 0.0;
+  double typical_cortical_hu = 0.0;
+  double split_hu = 0.0;  // the thin level's split
   double cortical_above_hu = 0.0;
   double cancellous_below_hu = 0.0;
 };
-SelfTrainingThresholds SelfTrainingSplit(double interior_hu, double cortical_hu, const SelfTrainingOptions& options);
+SelfTrainingThresholds SelfTrainingSplit(double interior_hu, double thin_cortical_hu,
+                                         double typical_cortical_hu, const SelfTrainingOptions& options);
 
 // Labels for pooled fragment faces (features of all fragments stacked):
 // kPeriosteal for obviously cortical, kFracture for obviously cancellous,

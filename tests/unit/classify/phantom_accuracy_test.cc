@@ -24,11 +24,11 @@
 namespace fracrecon::classify {
 namespace {
 
-void CheckCase(uint64_t seed) {
+void CheckCase(uint64_t seed, phantom::PhantomSize size = phantom::PhantomSize::kSmall) {
   SCOPED_TRACE("phantom seed " + std::to_string(seed));
   phantom::PhantomOptions po;
   po.seed = seed;
-  po.size = phantom::PhantomSize::kSmall;
+  po.size = size;
   auto generated = phantom::GeneratePhantom(po);
   ASSERT_TRUE(generated.ok()) << generated.error().ToString();
   testing::TempDir dir("case");
@@ -93,6 +93,13 @@ TEST(PhantomAccuracy, Seed10) { CheckCase(10); }
 // 0073 the patch vote made it all periosteal (F2 fracture -61 %, the case's
 // -19 %).
 TEST(PhantomAccuracy, Seed3FractureFaceSharingAPatchWithThePeriosteum) { CheckCase(3); }
+// The clinical size (0.4 mm voxels): the shaft's cortex reads its full
+// density there and the thin cortex and the plate about half of it. With
+// the cortex's level read at the median (before decision 0078) the plate
+// gate refused every articular training face and thin cortex trained the
+// fracture class: this case gave accuracy 0.7329, periosteal recall 0.664,
+// articular 0.000 and fracture area +73 %.
+TEST(PhantomAccuracy, ClinicalSizeSeed2) { CheckCase(2, phantom::PhantomSize::kClinical); }
 
 }  // namespace
 }  // namespace fracrecon::classify

@@ -49,5 +49,35 @@ TEST(IntactTrainingLabels, AnArticularFaceNeedsADensePlateOfItsOwn) {
   for (int l : IntactTrainingLabels(mesh, ct, profiles, x, ref, open)) EXPECT_EQ(l, a);
 }
 
+// Decision 0078: the cancellous side is drawn from the thin cortex's level,
+// the cortical side from the typical cortex's, so at fine voxels (a shaft
+// twice as dense as the thin cortex) a thin-cortex face is neither an
+// obviously cancellous nor an obviously cortical example.
+TEST(SelfTrainingSplit, EachSideComesFromTheLevelThatBoundsIt) {
+  const SelfTrainingOptions o;  // split 0.5, margin 0.15
+  const SelfTrainingThresholds t = SelfTrainingSplit(300.0, 800.0, 1600.0, o);
+  EXPECT_DOUBLE_EQ(t.split_hu, 550.0);
+  EXPECT_DOUBLE_EQ(t.cancellous_below_hu, 475.0);
+  EXPECT_DOUBLE_EQ(t.cortical_above_hu, 1145.0);
+  // A thin-cortex face (peak 800) gets no label; cancellous (350) and shaft
+  // (1500) faces do.
+  FeatureMatrix x = FeatureMatrix::Zero(3, kProfileFeatureCount);
+  x(0, kPeakIn) = 800.0;
+  x(1, kPeakIn) = 350.0;
+  x(2, kPeakIn) = 1500.0;
+  const ScanReference ref{.soft_hu = 50, .dense_hu = 800};
+  const std::vector<int> labels = SelfTrainingLabels(x, ref, t, o);
+  EXPECT_EQ(labels[0], kNoLabel);
+  EXPECT_EQ(labels[1], static_cast<int>(SurfaceClass::kFracture));
+  EXPECT_EQ(labels[2], static_cast<int>(SurfaceClass::kPeriosteal));
+}
+
+TEST(SelfTrainingSplit, EqualLevelsGiveTheSymmetricSplit) {
+  const SelfTrainingThresholds t = SelfTrainingSplit(300.0, 1000.0, 1000.0, SelfTrainingOptions{});
+  EXPECT_DOUBLE_EQ(t.split_hu, 650.0);
+  EXPECT_DOUBLE_EQ(t.cancellous_below_hu, 545.0);
+  EXPECT_DOUBLE_EQ(t.cortical_above_hu, 755.0);
+}
+
 }  // namespace
 }  // namespace fracrecon::classify
