@@ -9,7 +9,7 @@
 //                  [--rim-growth MM] [--coarse-purity P] [--coarse-edge MM] [--coarse-no-align]
 //                  [--curvature-edges N] [--curvature-radius MM]
 //                  [--min-region MM2] [--continuations-only true|false]
-//                  [--intact-diagnostics] [--rim-diagnostics] [--patch-diagnostics]
+//                  [--intact-diagnostics] [--rim-diagnostics] [--patch-diagnostics] [--crest-diagnostics]
 //
 // Per case: area-weighted confusion, accuracy, per-class recall, fracture
 // area error per fragment (>= 200 mm2) and per case, partition + classify
@@ -25,6 +25,7 @@
 // prints mean profiles, curvature and the oracle patch-vote accuracy
 // (decision 0035).
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -85,6 +86,59 @@ std::vector<int> IntactSurfaceTruth(const phantom::PhantomCase& pc, const Mesh& 
   }
   return out;
 }
+
+// --crest-diagnostics (truth surfaces): where fracture and periosteum meet.
+// Each truth-fracture face is binned by its distance to the nearest
+// truth-periosteal face of its fragment, and each truth-periosteal face by
+// its distance to the nearest truth-fracture face; per bin, the share
+// labelled the other of the two (decision 0078).
+struct CrestBands {
+  static constexpr std::array<double, 7> kUpper{0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 1e30};
+  std::array<std::array<double, kUpper.size()>, 2> total{}, wrong{};  // [0] fracture faces, [1] periosteal
+
+  void Add(const Mesh& mesh, const std::vector<SurfaceClass>& predicted, const std::vector<int>& truth) {
+    const Eigen::VectorXd areas = FaceAreas(mesh);
+    const auto centre = [&](int t) -> Eigen::Vector3d {
+      return ((mesh.vertices.row(mesh.triangles(t, 0)) + mesh.vertices.row(mesh.triangles(t, 1)) +
+               mesh.vertices.row(mesh.triangles(t, 2))) /
+              3.0)
+          .transpose();
+    };
+    const int fracture = static_cast<int>(SurfaceClass::kFracture),
+              periosteal = static_cast<int>(SurfaceClass::kPeriosteal);
+    for (int side = 0; side < 2; ++side) {
+      const int own = side == 0 ? fracture : periosteal, other = side == 0 ? periosteal : fracture;
+      std::vector<int> rows;
+      for (int t = 0; t < mesh.TriangleCount(); ++t)
+        if (truth[static_cast<size_t>(t)] == other) rows.push_back(t);
+      if (rows.empty()) continue;
+      Vertices points(static_cast<Eigen::Index>(rows.size()), 3);
+      for (size_t r = 0; r < rows.size(); ++r)
+        points.row(static_cast<Eigen::Index>(r)) = centre(rows[r]).transpose();
+      const solve::KdTree tree(points);
+      for (int t = 0; t < mesh.TriangleCount(); ++t) {
+        if (truth[static_cast<size_t>(t)] != own) continue;
+        const double d = std::sqrt(tree.Nearest(centre(t)).second);
+        const size_t b =
+            static_cast<size_t>(std::lower_bound(kUpper.begin(), kUpper.end(), d) - kUpper.begin());
+        total[static_cast<size_t>(side)][b] += areas(t);
+        if (static_cast<int>(predicted[static_cast<size_t>(t)]) == other)
+          wrong[static_cast<size_t>(side)][b] += areas(t);
+      }
+    }
+  }
+  void Print() const {
+    const char* names[2] = {"fracture faces labelled periosteal", "periosteal faces labelled fracture"};
+    std::printf("  crest bands, truth surfaces (distance to the other class <=0.5/1/1.5/2/3/5/more mm):\n");
+    for (size_t side = 0; side < 2; ++side) {
+      std::printf("    %-36s", names[side]);
+      for (size_t b = 0; b < kUpper.size(); ++b)
+        std::printf("  %.3f of %.0f", total[side][b] > 0 ? wrong[side][b] / total[side][b] : 0.0,
+                    total[side][b]);
+      std::printf("\n");
+    }
+  }
+};
 
 // --patch-diagnostics: each patch of 100 mm2 or more with its true class
 // mix (truth -1: no truth face near; counted in the area only), its
@@ -158,7 +212,11 @@ int main(int argc, char** argv) {
   app.add_flag("--intact-from-segmentation", intact_from_segmentation,
                "intact tibia surface from the segment stage instead of the phantom's truth");
   app.add_flag("--features", features, "print per-class feature means on truth surfaces");
-  bool intact_diagnostics = false, rim_diagnostics = false, patch_diagnostics = false;
+  bool intact_diagnostics = false, rim_diagnostics = false, patch_diagnostics = false,
+       crest_diagnostics = false;
+  app.add_flag(
+      "--crest-diagnostics", crest_diagnostics,
+      "truth surfaces: fracture / periosteal confusion by distance to the other class (decision 0078)");
   app.add_flag("--patch-diagnostics", patch_diagnostics,
                "per-patch truth and prediction (truth surfaces; with --rim-diagnostics the segmented ones)");
   app.add_flag("--rim-diagnostics", rim_diagnostics,
@@ -211,6 +269,7 @@ int main(int argc, char** argv) {
   copt.self_training.articular = fragment_articular;
 
   classify::ClassConfusion all, all_seg;
+  CrestBands crest;
   int fragments_checked = 0, fragments_within = 0, cases_within = 0, seg_cases_within = 0;
   double worst_fragment_err = 0, worst_case_err = 0, total_time = 0, max_time = 0;
   for (int s = first_seed; s < first_seed + seeds; ++s) {
@@ -311,6 +370,7 @@ int main(int argc, char** argv) {
                   truth.id.c_str(), conf.Total(), fc.patch_count, fc.patches_voted, conf.Accuracy(),
                   conf.Recall(SurfaceClass::kPeriosteal), conf.Recall(SurfaceClass::kFracture),
                   conf.Recall(SurfaceClass::kArticular), pf, tf, 100 * err, checked ? "" : "  (< 200 mm2)");
+      if (crest_diagnostics) crest.Add(truth.fractured, fc.face_class, truth.face_class);
       if (patch_diagnostics && !rim_diagnostics)
         PrintPatchTruth(truth.id, truth.fractured, fc, truth.face_class);
       if (features) {
@@ -559,6 +619,7 @@ int main(int argc, char** argv) {
   }
   std::printf("\nall cases (hu offset %+.0f, noise x%.1f):\n", hu_offset, noise_scale);
   PrintConfusion("truth surfaces", all);
+  if (crest_diagnostics) crest.Print();
   std::printf("  fragments >= 200 mm2 with fracture area within 10%%: %d / %d (worst %.1f%%)\n", fragments_within,
               fragments_checked, 100 * worst_fragment_err);
   std::printf("  cases with total fracture area within 5%%: %d / %d (worst %.1f%%)\n", cases_within, seeds,

@@ -137,7 +137,8 @@ struct ClassifyOptions {
   // beside it. GrowFractureIntoRidges gives the crest's ridge band to
   // whichever side is nearer (lead 0), as the truth does. bench_classify,
   // truth surfaces, 10 seeds: total fracture area -1.8 to -5.5 % per case
-  // without it, -2.5 to +1.4 % with it. Valid [0, 10]; 0 disables.
+  // before decision 0078, -3.5 to +1.4 % after (--fine-rim-growth 0 with
+  // the quartile: 8 of 10 cases within 5 %). Valid [0, 10]; 0 disables.
   double fine_rim_growth_mm = 2.0;
   double fine_rim_split_lead_mm = 0.0;  // as CoarseSurfaceOptions::rim_split_lead_mm
   // Settings for coarse surfaces (decision 0035): a surface extracted from
