@@ -49,6 +49,13 @@ namespace {
 using namespace fracrecon;
 using Clock = std::chrono::steady_clock;
 
+Eigen::Vector3d FaceCentre(const Mesh& mesh, int t) {
+  return ((mesh.vertices.row(mesh.triangles(t, 0)) + mesh.vertices.row(mesh.triangles(t, 1)) +
+           mesh.vertices.row(mesh.triangles(t, 2))) /
+          3.0)
+      .transpose();
+}
+
 void PrintConfusion(const char* title, const classify::ClassConfusion& c) {
   std::printf("  %s (area mm2, rows truth, columns predicted)\n", title);
   std::printf("    %-11s %10s %10s %10s  recall\n", "", "periosteal", "fracture", "articular");
@@ -70,9 +77,7 @@ std::vector<int> IntactSurfaceTruth(const phantom::PhantomCase& pc, const Mesh& 
   const Vertices normals = FaceNormals(intact);
   std::vector<int> out(static_cast<size_t>(intact.TriangleCount()), 0);
   for (int f = 0; f < intact.TriangleCount(); ++f) {
-    const Eigen::Vector3d c = to_body.Apply(((intact.vertices.row(intact.triangles(f, 0)) +
-                                              intact.vertices.row(intact.triangles(f, 1)) +
-                                              intact.vertices.row(intact.triangles(f, 2))) / 3.0).transpose());
+    const Eigen::Vector3d c = to_body.Apply(FaceCentre(intact, f));
     const Eigen::Vector3d n = to_body.ApplyToVector(normals.row(f).transpose());
     const double tibia = std::abs(leg.tibia.sdf.Sample(c));
     if (std::abs(leg.fibula.sdf.Sample(c)) < tibia || std::abs(leg.talus.sdf.Sample(c)) < tibia) {
@@ -98,12 +103,6 @@ struct CrestBands {
 
   void Add(const Mesh& mesh, const std::vector<SurfaceClass>& predicted, const std::vector<int>& truth) {
     const Eigen::VectorXd areas = FaceAreas(mesh);
-    const auto centre = [&](int t) -> Eigen::Vector3d {
-      return ((mesh.vertices.row(mesh.triangles(t, 0)) + mesh.vertices.row(mesh.triangles(t, 1)) +
-               mesh.vertices.row(mesh.triangles(t, 2))) /
-              3.0)
-          .transpose();
-    };
     const int fracture = static_cast<int>(SurfaceClass::kFracture),
               periosteal = static_cast<int>(SurfaceClass::kPeriosteal);
     for (int side = 0; side < 2; ++side) {
@@ -114,11 +113,11 @@ struct CrestBands {
       if (rows.empty()) continue;
       Vertices points(static_cast<Eigen::Index>(rows.size()), 3);
       for (size_t r = 0; r < rows.size(); ++r)
-        points.row(static_cast<Eigen::Index>(r)) = centre(rows[r]).transpose();
+        points.row(static_cast<Eigen::Index>(r)) = FaceCentre(mesh, rows[r]).transpose();
       const solve::KdTree tree(points);
       for (int t = 0; t < mesh.TriangleCount(); ++t) {
         if (truth[static_cast<size_t>(t)] != own) continue;
-        const double d = std::sqrt(tree.Nearest(centre(t)).second);
+        const double d = std::sqrt(tree.Nearest(FaceCentre(mesh, t)).second);
         const size_t b =
             static_cast<size_t>(std::lower_bound(kUpper.begin(), kUpper.end(), d) - kUpper.begin());
         total[static_cast<size_t>(side)][b] += areas(t);
@@ -157,11 +156,7 @@ void PrintPatchTruth(const std::string& label, const Mesh& mesh, const classify:
     if (truth[f] >= 0) per[q][static_cast<size_t>(truth[f])] += areas(t);
     pred[q][static_cast<size_t>(fc.face_class[f])] += areas(t);
     if (face_ridge != nullptr) ridge[q] += areas(t) * (*face_ridge)[f];
-    centre[q] +=
-        areas(t) * ((mesh.vertices.row(mesh.triangles(t, 0)) + mesh.vertices.row(mesh.triangles(t, 1)) +
-                     mesh.vertices.row(mesh.triangles(t, 2))) /
-                    3.0)
-                       .transpose();
+    centre[q] += areas(t) * FaceCentre(mesh, t);
   }
   for (size_t q = 0; q < per.size(); ++q) {
     const double a = pred[q][0] + pred[q][1] + pred[q][2];
@@ -415,9 +410,7 @@ int main(int argc, char** argv) {
       for (size_t f : used) {
         const Mesh& m = pc->fragments[f].fractured;
         for (int t = 0; t < m.TriangleCount(); ++t) {
-          centres.row(static_cast<Eigen::Index>(labels.size())) =
-              (m.vertices.row(m.triangles(t, 0)) + m.vertices.row(m.triangles(t, 1)) +
-               m.vertices.row(m.triangles(t, 2))) / 3.0;
+          centres.row(static_cast<Eigen::Index>(labels.size())) = FaceCentre(m, t).transpose();
           labels.push_back(pc->fragments[f].face_class[static_cast<size_t>(t)]);
         }
       }
@@ -473,8 +466,7 @@ int main(int argc, char** argv) {
         const Mesh& m = *sin.fragments[i];
         std::vector<int> truth(static_cast<size_t>(m.TriangleCount()), -1);
         for (int t = 0; t < m.TriangleCount(); ++t) {
-          const Eigen::Vector3d c = ((m.vertices.row(m.triangles(t, 0)) + m.vertices.row(m.triangles(t, 1)) +
-                                      m.vertices.row(m.triangles(t, 2))) / 3.0).transpose();
+          const Eigen::Vector3d c = FaceCentre(m, t);
           const auto [idx, d2] = tree.Nearest(c);
           if (idx >= 0 && d2 < 4.0) truth[static_cast<size_t>(t)] = labels[static_cast<size_t>(idx)];
         }
@@ -502,8 +494,7 @@ int main(int argc, char** argv) {
             const int c = truth[static_cast<size_t>(t)];
             if (c != static_cast<int>(SurfaceClass::kFracture) && c != static_cast<int>(SurfaceClass::kPeriosteal))
               continue;
-            const Eigen::Vector3d x = ((m.vertices.row(m.triangles(t, 0)) + m.vertices.row(m.triangles(t, 1)) +
-                                        m.vertices.row(m.triangles(t, 2))) / 3.0).transpose();
+            const Eigen::Vector3d x = FaceCentre(m, t);
             const bool is_fracture = c == static_cast<int>(SurfaceClass::kFracture);
             const double d = std::sqrt((is_fracture ? outer_tree : fracture_tree).Nearest(x).second);
             size_t b = 0;
@@ -568,8 +559,7 @@ int main(int argc, char** argv) {
           for (int t = 0; t < m.TriangleCount(); ++t) {
             if (pc->fragments[used[i]].face_class[static_cast<size_t>(t)] != static_cast<int>(SurfaceClass::kFracture))
               continue;
-            const Eigen::Vector3d x = ((m.vertices.row(m.triangles(t, 0)) + m.vertices.row(m.triangles(t, 1)) +
-                                        m.vertices.row(m.triangles(t, 2))) / 3.0).transpose();
+            const Eigen::Vector3d x = FaceCentre(m, t);
             const double d = std::sqrt(outer_tree.Nearest(x).second);
             size_t b = 0;
             while (d > kRimBins[b]) ++b;

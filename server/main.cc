@@ -299,8 +299,7 @@ int main(int argc, char** argv) {
   // One machine-readable line for scripts and tests that start us on port 0.
   // It goes out in one fwrite: spdlog writes to the same stdout buffer, and a
   // job resumed after a crash logs from its slot thread right now; with one
-  // `<<` per piece its lines landed inside this one (a one-off loop with the
-  // same libraries, not in the repository, tore 1,109 of 20,000), so a script
+  // `<<` per piece a log line could land inside this one, and a script
   // waiting for the line never saw it (CI of a4e403f, ServerRestart).
   const std::string listening = "fracrecond listening grpc=" + grpc_host + ":" +
                                 std::to_string((*grpc)->port()) + " http=" + http_host + ":" +

@@ -12,7 +12,7 @@ namespace fracrecon::classify {
 
 // The quantile of the dense-layer peak (kPeakIn) that stands for "the
 // cortex" wherever a level of it is needed: the dense reference, and the
-// cortical level the self-training split is drawn to (decision 0078). Not the
+// thin cortical level of the self-training split (decision 0078). Not the
 // median: at fine voxels the 4 mm shaft cortex reads its full density while
 // the 0.8 mm metaphyseal cortex and the subchondral plate are blurred by the
 // scanner to about half of it, and the shaft is half the surface or more.
@@ -20,8 +20,9 @@ namespace fracrecon::classify {
 // gate, drawn as a fraction of the contrast, refused every plate face and
 // the split put the thin cortex among the cancellous training faces:
 // accuracy 0.744, fracture area +60 to +77 % per case. The lower quartile is
-// the thin cortex's level at both sizes, and far from that cliff (0.4 and
-// 0.1 gave the same as 0.25 there; 0.5 did not).
+// the thin cortex's level at both sizes, and away from that cliff (with the
+// quantile on both sides of the split, clinical accuracy 0.9732 / 0.9723 /
+// 0.9756 at 0.1 / 0.25 / 0.4, 0.7440 at 0.5).
 inline constexpr double kDenseLevelQuantile = 0.25;
 
 // ScanReference (profile_features.h) from the profiles and features of the

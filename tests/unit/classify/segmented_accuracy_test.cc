@@ -120,6 +120,14 @@ void ClassifySegmentedCase(int seed, SegmentedFigures& out, double hu_offset = 0
       all.Recall(SurfaceClass::kArticular), predicted_fracture, true_fracture, 100 * out.fracture_error);
 }
 
+// Issue 4's accuracy (92 %) and per-class recall (85 %) targets.
+void ExpectAccuracyAndEveryRecall(const SegmentedFigures& f) {
+  EXPECT_GE(f.confusion.Accuracy(), 0.92);
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kPeriosteal), 0.85);
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kFracture), 0.85);
+  EXPECT_GE(f.confusion.Recall(SurfaceClass::kArticular), 0.85);
+}
+
 TEST(SegmentedAccuracy, Seed8TrainedLikeThePipeline) {
   SegmentedFigures f;
   ASSERT_NO_FATAL_FAILURE(ClassifySegmentedCase(8, f));
@@ -148,10 +156,7 @@ TEST(SegmentedAccuracy, Seed8TrainedLikeThePipeline) {
 TEST(SegmentedAccuracy, Seed9AccuracyAndRecalls) {
   SegmentedFigures f;
   ASSERT_NO_FATAL_FAILURE(ClassifySegmentedCase(9, f));
-  EXPECT_GE(f.confusion.Accuracy(), 0.92);
-  EXPECT_GE(f.confusion.Recall(SurfaceClass::kPeriosteal), 0.85);
-  EXPECT_GE(f.confusion.Recall(SurfaceClass::kFracture), 0.85);
-  EXPECT_GE(f.confusion.Recall(SurfaceClass::kArticular), 0.85);
+  ExpectAccuracyAndEveryRecall(f);
   EXPECT_LE(std::abs(f.fracture_error), 0.055);
 }
 
@@ -162,10 +167,7 @@ TEST(SegmentedAccuracy, Seed9AccuracyAndRecalls) {
 TEST(SegmentedAccuracy, Seed10MeetsEveryTarget) {
   SegmentedFigures f;
   ASSERT_NO_FATAL_FAILURE(ClassifySegmentedCase(10, f));
-  EXPECT_GE(f.confusion.Accuracy(), 0.92);
-  EXPECT_GE(f.confusion.Recall(SurfaceClass::kPeriosteal), 0.85);
-  EXPECT_GE(f.confusion.Recall(SurfaceClass::kFracture), 0.85);
-  EXPECT_GE(f.confusion.Recall(SurfaceClass::kArticular), 0.85);
+  ExpectAccuracyAndEveryRecall(f);
   EXPECT_LE(std::abs(f.fracture_error), 0.05);
 }
 
@@ -182,10 +184,7 @@ TEST(SegmentedAccuracy, Seed10MeetsEveryTarget) {
 TEST(SegmentedAccuracy, Seed5UnderAScannerDifference) {
   SegmentedFigures f;
   ASSERT_NO_FATAL_FAILURE(ClassifySegmentedCase(5, f, 150.0, 2.0));
-  EXPECT_GE(f.confusion.Accuracy(), 0.92);
-  EXPECT_GE(f.confusion.Recall(SurfaceClass::kPeriosteal), 0.85);
-  EXPECT_GE(f.confusion.Recall(SurfaceClass::kFracture), 0.85);
-  EXPECT_GE(f.confusion.Recall(SurfaceClass::kArticular), 0.85);
+  ExpectAccuracyAndEveryRecall(f);
   EXPECT_LE(std::abs(f.fracture_error), 0.075);
 }
 
