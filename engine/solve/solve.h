@@ -125,10 +125,11 @@ struct SolveOptions {
   double template_ambiguity_ratio = 1.1;
   // Patient-frame prior of the template alignment (TemplateAlignmentOptions::
   // max_rotation_deg; used only when the intact tibia is mirrored, i.e. both
-  // are scans in patient coordinates). 0 = off. [0, 180] Off by default: at 60
-  // it undid the two half-turn template flips of the parametric asymmetric
-  // phantoms but put two exact-mirror fragments wrong (decision 0013).
-  double template_max_rotation_deg = 0.0;
+  // are scans in patient coordinates). 0 = off. [0, 180] Decision 0013 left
+  // it off (then it cost two exact-mirror placements); with the fibula in the
+  // template fit it costs none and undoes the three template flips of
+  // bench/solve_cases (decision 0079).
+  double template_max_rotation_deg = 60.0;
   // The fibula in the template fit (TemplateAlignmentOptions::fibula_points;
   // used when SolveInput has both fibulae). Its residual bound is
   // fibula_max_residual_gamma · γ. (0, inf), [1, inf)
