@@ -204,6 +204,8 @@ int main(int argc, char** argv) {
                  "segmentation: SegmentOptions::core_neck_fraction (0 = off, decision 0077)");
   app.add_option("--joint-neck", seg_options.segment.joint_neck_fraction,
                  "segmentation: SegmentOptions::joint_neck_fraction (0 = off, decision 0075)");
+  app.add_flag("--gap-uneven-flanks", seg_options.segment.gaps.uneven_flanks,
+               "segmentation: GapOptions::uneven_flanks on (decision 0081)");
   app.add_flag("--intact-from-segmentation", intact_from_segmentation,
                "intact tibia surface from the segment stage instead of the phantom's truth");
   app.add_flag("--features", features, "print per-class feature means on truth surfaces");

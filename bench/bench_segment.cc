@@ -344,6 +344,8 @@ int main(int argc, char** argv) {
   app.add_option("--gap-step-mm", g_options.segment.gaps.min_step_mm, "GapOptions::min_step_mm (0 = one voxel)");
   app.add_flag("--verbose", g_verbose, "phantom mode: print levels and what each region holds");
   app.add_flag("!--no-gaps", g_options.segment.split_at_gaps, "SegmentOptions::split_at_gaps off");
+  app.add_flag("--gap-uneven-flanks", g_options.segment.gaps.uneven_flanks,
+               "GapOptions::uneven_flanks on (flanks at r = 1 and r = 2 also make a gap; decision 0081)");
   app.add_flag("!--no-boundary-grow", g_options.segment.boundary_grow, "SegmentOptions::boundary_grow off");
   app.add_flag(
       "!--no-thin-cortex", g_options.segment.boundary_thin_cortex,

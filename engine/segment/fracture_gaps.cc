@@ -35,6 +35,7 @@ Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const
   const float soft = static_cast<float>(levels.soft_tissue_hu);
   const float fraction = static_cast<float>(options.contrast_fraction);
   const float min_contrast = static_cast<float>(options.min_contrast_hu);
+  const bool uneven = options.uneven_flanks;
   // Dense bone on both sides (see the header): a valley between cancellous
   // sides is as deep as the trabecular texture.
   const float dense = static_cast<float>(levels.bone_threshold_hu + options.dense_side_fraction *
@@ -74,6 +75,17 @@ Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const
                     (r == 1 || near_max - hu > 0.25f * contrast);
               near_max = std::max(va, vb);
             }
+            if (gap || !uneven || radius < 2) continue;
+            // Flanks at r = 1 on one side and r = 2 on the other (see the header).
+            if (i + 2 * di < 0 || i + 2 * di >= n.x() || i - 2 * di < 0 || i - 2 * di >= n.x()) continue;
+            if (j + 2 * dj < 0 || j + 2 * dj >= n.y() || j - 2 * dj < 0 || j - 2 * dj >= n.y()) continue;
+            if (k + 2 * dk < 0 || k + 2 * dk >= n.z() || k - 2 * dk < 0 || k - 2 * dk >= n.z()) continue;
+            const auto valley = [&](float a, float b) {
+              const float side = std::min(a, b), contrast = side - hu;
+              return contrast > min_contrast && contrast > fraction * (side - soft) && side >= dense;
+            };
+            gap = valley(v[p + offsets[d]], v[p - 2 * offsets[d]]) ||
+                  valley(v[p + 2 * offsets[d]], v[p - offsets[d]]);
           }
           gaps.voxels[static_cast<size_t>(p)] = gap;
         }

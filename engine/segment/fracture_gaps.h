@@ -43,6 +43,15 @@ struct GapOptions {
   // such shells (valley ~200 HU) was no gap and the bones merged; cancellous
   // sides (~260 HU) stay far below 0.6 (decision 0052).
   double dense_side_fraction = 0.6;
+  // A valley two voxels wide whose flanks lie at different distances also
+  // counts: a brighter sample at r = 1 on one side and at r = 2 on the other
+  // (both past the contrast and dense tests). Needs max_radius_voxels >= 2.
+  // Off (decision 0081): it separates the talus of an intact clinical-size
+  // ankle (0.9 mm slices), whose 1.5 mm joint space the equal-radius rule
+  // misses (893 | 659 592 | 976 HU with 732 beyond), but it split an intact
+  // Denver tibia (53,090 -> 5,071 mm3 left as the template) and lowered
+  // bench/solve_cases within 2 mm from 46 to 37 of 118.
+  bool uneven_flanks = false;
 };
 
 // 1 where `candidates` is set and the voxel is a gap voxel. Parallel (TBB) over slices.

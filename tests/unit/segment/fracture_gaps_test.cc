@@ -198,5 +198,40 @@ TEST(FractureGaps, BonesTouchingThroughANarrowNeckAreSplitThere) {
   EXPECT_EQ(shells_only->regions.size(), 1u);
 }
 
+// A joint space two voxels wide with its flanks at different distances:
+// the smoothed HU along z through the middle of an intact phantom ankle at
+// 0.9 mm slices (clinical seed 2; decision 0081, where the option is off by
+// default), constant across x and y.
+// The darker voxel (592) has a plate at r = 1 on one side (976) but its r = 2
+// sample there (732) is already on the way down into cancellous bone, below
+// the contrast over 592 that the r = 2 sample on the other side (893)
+// passes; the equal-radius rule finds neither valley voxel, the uneven one
+// both. A voxel against the inner face of a cortex (cortex at r = 1,
+// cancellous bone at r = 2 on the other side) stays no gap.
+TEST(FractureGaps, FindsAJointSpaceWhoseFlanksLieAtDifferentDistances) {
+  ImageGeometry g;
+  const std::vector<float> profile{300, 300, 300, 520, 893, 659, 592, 976, 732, 377,
+                                   300, 300, 300, 300, 900, 900, 900, 300, 300, 300};
+  g.size = {5, 5, static_cast<int>(profile.size())};
+  g.spacing_mm = {0.43, 0.43, 0.9};
+  FloatVolume smoothed(g, 0.0f);
+  for (int k = 0; k < g.size.z(); ++k)
+    for (int j = 0; j < g.size.y(); ++j)
+      for (int i = 0; i < g.size.x(); ++i) smoothed.at(i, j, k) = profile[static_cast<size_t>(k)];
+  const ScanLevels levels{.soft_tissue_hu = 48,
+                          .soft_tissue_sigma_hu = 10,
+                          .bone_threshold_hu = 138,
+                          .cortical_threshold_hu = 808};
+  const Mask candidates(g, 1);
+  const Mask uneven = FindFractureGaps(smoothed, candidates, levels, {.uneven_flanks = true});
+  const Mask even = FindFractureGaps(smoothed, candidates, levels);
+  EXPECT_TRUE(uneven.at(2, 2, 5));
+  EXPECT_TRUE(uneven.at(2, 2, 6));
+  EXPECT_FALSE(even.at(2, 2, 5));
+  EXPECT_FALSE(even.at(2, 2, 6));
+  // Inside the cortex and cancellous bone beside it: no gap either way.
+  for (const int k : {4, 7, 11, 12, 13, 15, 17, 18}) EXPECT_FALSE(uneven.at(2, 2, k)) << "z " << k;
+}
+
 }  // namespace
 }  // namespace fracrecon::segment
