@@ -1,7 +1,8 @@
 // Segmentation + surface benchmark: per-step wall times, peak memory, and
 // per-fragment Dice against reference labels.
 //
-//   bench_segment --ct CT [--truth LABELS.nii.gz]   one CT (DICOM dir or NIfTI)
+//   bench_segment --ct CT [--truth LABELS.nii.gz] [--labels-out L.nii.gz] [--gap-diff G.nii.gz]
+//        one CT (DICOM dir or NIfTI)
 //   bench_segment --fracsegnet DIR                  the real fractured-pelvis crops
 //        (DIR = ../shared/data/fracsegnet-pelvic-fracture/DataSet/testData)
 //   bench_segment --seeds N [--first-seed S] [--size small|clinical]
@@ -19,12 +20,15 @@
 
 #include <CLI/CLI.hpp>
 
+#include "engine/evaluate/fragment_matching.h"
 #include "engine/io/nifti_io.h"
 #include "engine/phantom/mesh_sdf.h"
 #include "engine/phantom/phantom.h"
-#include "engine/evaluate/fragment_matching.h"
 #include "engine/pipeline/ct_input.h"
 #include "engine/pipeline/segment_stage.h"
+#include "engine/segment/fracture_gaps.h"
+#include "engine/segment/image_filters.h"
+#include "engine/segment/scan_levels.h"
 #include "engine/solve/kd_tree.h"
 
 namespace {
@@ -66,6 +70,7 @@ std::vector<FragmentScore> ScoreAgainst(const LabelVolume& predicted, const Labe
 pipeline::SegmentStageOptions g_options;
 bool g_verbose = false;
 double g_fracture_gap_mm = phantom::PhantomOptions{}.fracture_gap_mm;
+std::string g_gap_diff, g_labels_out;  // --ct mode: --gap-diff, --labels-out
 double g_hu_offset = 0.0, g_noise_scale = 1.0;
 
 // Mean distance from the vertices of `from` to the surface of `to` (exact
@@ -284,6 +289,45 @@ int RunOne(const std::string& ct_path, const std::string& truth_path, double min
       total, PeakRssMiB(), lv.soft_tissue_hu, lv.bone_threshold_hu, lv.cortical_threshold_hu,
       result->segmentation.seeds, result->segmentation.merges, result->segmentation.neck_cuts,
       result->regions.size());
+  if (!g_gap_diff.empty()) {
+    // Where GapOptions::uneven_flanks changes the gaps (decision 0081): 1 =
+    // a gap either way, 2 = a gap only with uneven flanks, 3 = only without.
+    // Candidates here are the voxels at or above the bone threshold (the
+    // segmentation's own candidate level also depends on the sensitivity).
+    auto smoothed = segment::SmoothGaussian(ct->volume, g_options.segment.smoothing_sigma_mm);
+    if (!smoothed.ok()) return 1;
+    auto levels = segment::EstimateScanLevels(*smoothed, g_options.segment.levels);
+    if (!levels.ok()) return 1;
+    segment::Mask candidates(g, 0);
+    for (size_t i = 0; i < candidates.voxels.size(); ++i)
+      candidates.voxels[i] = smoothed->voxels[i] >= levels->bone_threshold_hu;
+    segment::GapOptions even = g_options.segment.gaps, uneven = g_options.segment.gaps;
+    even.uneven_flanks = false;
+    uneven.uneven_flanks = true;
+    const segment::Mask a = segment::FindFractureGaps(*smoothed, candidates, *levels, even);
+    const segment::Mask b = segment::FindFractureGaps(*smoothed, candidates, *levels, uneven);
+    LabelVolume diff(g, 0);
+    int64_t both = 0, only_uneven = 0, only_even = 0;
+    for (size_t i = 0; i < diff.voxels.size(); ++i) {
+      diff.voxels[i] = a.voxels[i] && b.voxels[i] ? 1 : (b.voxels[i] ? 2 : (a.voxels[i] ? 3 : 0));
+      both += diff.voxels[i] == 1;
+      only_uneven += diff.voxels[i] == 2;
+      only_even += diff.voxels[i] == 3;
+    }
+    std::printf("  gaps: %lld either way, %lld only with uneven flanks, %lld only without\n",
+                static_cast<long long>(both), static_cast<long long>(only_uneven),
+                static_cast<long long>(only_even));
+    if (const Status st = io::WriteLabelVolumeNifti(diff, g_gap_diff); !st.ok()) {
+      std::fprintf(stderr, "%s\n", st.error().ToString().c_str());
+      return 1;
+    }
+  }
+  if (!g_labels_out.empty()) {
+    if (const Status st = io::WriteLabelVolumeNifti(result->segmentation.labels, g_labels_out); !st.ok()) {
+      std::fprintf(stderr, "%s\n", st.error().ToString().c_str());
+      return 1;
+    }
+  }
   if (truth_path.empty()) return 0;
   auto truth = io::ReadLabelVolumeNifti(truth_path);
   if (!truth.ok()) {
@@ -309,6 +353,10 @@ int main(int argc, char** argv) {
   double min_mm3 = 1000.0;
   app.add_option("--ct", ct, "CT: DICOM directory or NIfTI file");
   app.add_option("--truth", truth, "reference labels (NIfTI) on the CT grid");
+  app.add_option("--labels-out", g_labels_out, "--ct mode: write the segmentation's labels (NIfTI)");
+  app.add_option("--gap-diff", g_gap_diff,
+                 "--ct mode: write where GapOptions::uneven_flanks changes the gaps (NIfTI: 1 both, 2 only "
+                 "on, 3 only off)");
   app.add_option("--fracsegnet", fracsegnet, "FracSegNet testData directory");
   app.add_option("--min-mm3", min_mm3, "score reference fragments at least this large");
   app.add_option("--merge-density", g_options.segment.merge_density_fraction, "SegmentOptions::merge_density_fraction");

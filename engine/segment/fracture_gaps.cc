@@ -36,6 +36,10 @@ Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const
   const float fraction = static_cast<float>(options.contrast_fraction);
   const float min_contrast = static_cast<float>(options.min_contrast_hu);
   const bool uneven = options.uneven_flanks;
+  // Uneven flanks must both be cortical (see the header): against the dense
+  // level alone, a cancellous voxel beside the inner face of a cortex with a
+  // trabecular peak two steps the other way passed.
+  const float cortical = static_cast<float>(levels.cortical_threshold_hu);
   // Dense bone on both sides (see the header): a valley between cancellous
   // sides is as deep as the trabecular texture.
   const float dense = static_cast<float>(levels.bone_threshold_hu + options.dense_side_fraction *
@@ -82,7 +86,7 @@ Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const
             if (k + 2 * dk < 0 || k + 2 * dk >= n.z() || k - 2 * dk < 0 || k - 2 * dk >= n.z()) continue;
             const auto valley = [&](float a, float b) {
               const float side = std::min(a, b), contrast = side - hu;
-              return contrast > min_contrast && contrast > fraction * (side - soft) && side >= dense;
+              return contrast > min_contrast && contrast > fraction * (side - soft) && side >= cortical;
             };
             gap = valley(v[p + offsets[d]], v[p - 2 * offsets[d]]) ||
                   valley(v[p + 2 * offsets[d]], v[p - offsets[d]]);

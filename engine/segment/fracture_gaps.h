@@ -44,13 +44,17 @@ struct GapOptions {
   // sides (~260 HU) stay far below 0.6 (decision 0052).
   double dense_side_fraction = 0.6;
   // A valley two voxels wide whose flanks lie at different distances also
-  // counts: a brighter sample at r = 1 on one side and at r = 2 on the other
-  // (both past the contrast and dense tests). Needs max_radius_voxels >= 2.
-  // Off (decision 0081): it separates the talus of an intact clinical-size
-  // ankle (0.9 mm slices), whose 1.5 mm joint space the equal-radius rule
-  // misses (893 | 659 592 | 976 HU with 732 beyond), but it split an intact
-  // Denver tibia (53,090 -> 5,071 mm3 left as the template) and lowered
-  // bench/solve_cases within 2 mm from 46 to 37 of 118.
+  // counts: a brighter sample at r = 1 on one side and at r = 2 on the other,
+  // both at least the cortical threshold (not only dense) and past the
+  // contrast test. The equal-radius rule misses such a valley when the far
+  // flank at r = 2 is already on its way down into cancellous bone: an
+  // intact ankle at 0.9 mm slices (clinical phantom seed 2) showed its
+  // 1.5 mm joint space as 893 | 659 592 | 976 HU with 732 beyond, found no
+  // gap across the middle of the joint, and the talus joined the tibia.
+  // Against the dense level alone, cancellous voxels beside a cortex's inner
+  // face passed and split an intact Denver tibia. Off (decision 0081): on,
+  // bench/solve_cases within 2 mm fell 46 -> 42, 43 -> 40 and 43 -> 41 of
+  // 118 at solver seeds 1, 2 and 3. Needs max_radius_voxels >= 2.
   bool uneven_flanks = false;
 };
 

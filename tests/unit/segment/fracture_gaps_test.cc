@@ -207,11 +207,12 @@ TEST(FractureGaps, BonesTouchingThroughANarrowNeckAreSplitThere) {
 // the contrast over 592 that the r = 2 sample on the other side (893)
 // passes; the equal-radius rule finds neither valley voxel, the uneven one
 // both. A voxel against the inner face of a cortex (cortex at r = 1,
-// cancellous bone at r = 2 on the other side) stays no gap.
+// cancellous bone at r = 2 on the other side) stays no gap, also where a
+// trabecular peak lies there.
 TEST(FractureGaps, FindsAJointSpaceWhoseFlanksLieAtDifferentDistances) {
   ImageGeometry g;
-  const std::vector<float> profile{300, 300, 300, 520, 893, 659, 592, 976, 732, 377,
-                                   300, 300, 300, 300, 900, 900, 900, 300, 300, 300};
+  const std::vector<float> profile{300, 300, 300, 520, 893, 659, 592, 976, 732, 377, 300, 300, 300,
+                                   300, 900, 900, 900, 300, 300, 300, 900, 250, 300, 650, 300, 300};
   g.size = {5, 5, static_cast<int>(profile.size())};
   g.spacing_mm = {0.43, 0.43, 0.9};
   FloatVolume smoothed(g, 0.0f);
@@ -231,6 +232,12 @@ TEST(FractureGaps, FindsAJointSpaceWhoseFlanksLieAtDifferentDistances) {
   EXPECT_FALSE(even.at(2, 2, 6));
   // Inside the cortex and cancellous bone beside it: no gap either way.
   for (const int k : {4, 7, 11, 12, 13, 15, 17, 18}) EXPECT_FALSE(uneven.at(2, 2, k)) << "z " << k;
+  // Cancellous bone beside a cortex's inner face (900 | 250 300 | 650): the
+  // trabecular peak two steps away is dense but not cortical, so neither
+  // voxel is a gap. With the dense level as the flanks' bound (decision
+  // 0081's first version) 250 was one, and such voxels split a Denver tibia.
+  EXPECT_FALSE(uneven.at(2, 2, 21));
+  EXPECT_FALSE(uneven.at(2, 2, 22));
 }
 
 }  // namespace
