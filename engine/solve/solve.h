@@ -127,8 +127,9 @@ struct SolveOptions {
   // max_rotation_deg; used only when the intact tibia is mirrored, i.e. both
   // are scans in patient coordinates). 0 = off. [0, 180] Decision 0013 left
   // it off (then it cost two exact-mirror placements); with the fibula in the
-  // template fit it costs none and undoes the three template flips of
-  // bench/solve_cases (decision 0079).
+  // template fit it undoes every half-turn template of bench/solve_cases, and
+  // the placements within 2 mm (44 / 43 / 44 -> 46 / 43 / 43 of 118 at solver
+  // seeds 1 / 2 / 3) move within the solver's seed spread (decision 0079).
   double template_max_rotation_deg = 60.0;
   // The fibula in the template fit (TemplateAlignmentOptions::fibula_points;
   // used when SolveInput has both fibulae). Its residual bound is
