@@ -28,7 +28,6 @@
 #include "engine/pipeline/segment_stage.h"
 #include "engine/segment/fracture_gaps.h"
 #include "engine/segment/image_filters.h"
-#include "engine/segment/scan_levels.h"
 #include "engine/solve/kd_tree.h"
 
 namespace {
@@ -260,6 +259,15 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
   return 0;
 }
 
+// Writes labels as NIfTI; false (with the error on stderr) when it cannot.
+bool WriteLabels(const LabelVolume& labels, const std::string& path) {
+  if (const Status st = io::WriteLabelVolumeNifti(labels, path); !st.ok()) {
+    std::fprintf(stderr, "%s\n", st.error().ToString().c_str());
+    return false;
+  }
+  return true;
+}
+
 int RunOne(const std::string& ct_path, const std::string& truth_path, double min_mm3, std::vector<double>& dices) {
   const auto t0 = std::chrono::steady_clock::now();
   auto ct = pipeline::LoadCt(ct_path);
@@ -294,18 +302,17 @@ int RunOne(const std::string& ct_path, const std::string& truth_path, double min
     // a gap either way, 2 = a gap only with uneven flanks, 3 = only without.
     // Candidates here are the voxels at or above the bone threshold (the
     // segmentation's own candidate level also depends on the sensitivity).
+    // The levels are the segmentation's; the smoothed CT it does not keep.
     auto smoothed = segment::SmoothGaussian(ct->volume, g_options.segment.smoothing_sigma_mm);
     if (!smoothed.ok()) return 1;
-    auto levels = segment::EstimateScanLevels(*smoothed, g_options.segment.levels);
-    if (!levels.ok()) return 1;
     segment::Mask candidates(g, 0);
     for (size_t i = 0; i < candidates.voxels.size(); ++i)
-      candidates.voxels[i] = smoothed->voxels[i] >= levels->bone_threshold_hu;
+      candidates.voxels[i] = smoothed->voxels[i] >= lv.bone_threshold_hu;
     segment::GapOptions even = g_options.segment.gaps, uneven = g_options.segment.gaps;
     even.uneven_flanks = false;
     uneven.uneven_flanks = true;
-    const segment::Mask a = segment::FindFractureGaps(*smoothed, candidates, *levels, even);
-    const segment::Mask b = segment::FindFractureGaps(*smoothed, candidates, *levels, uneven);
+    const segment::Mask a = segment::FindFractureGaps(*smoothed, candidates, lv, even);
+    const segment::Mask b = segment::FindFractureGaps(*smoothed, candidates, lv, uneven);
     LabelVolume diff(g, 0);
     int64_t both = 0, only_uneven = 0, only_even = 0;
     for (size_t i = 0; i < diff.voxels.size(); ++i) {
@@ -317,17 +324,9 @@ int RunOne(const std::string& ct_path, const std::string& truth_path, double min
     std::printf("  gaps: %lld either way, %lld only with uneven flanks, %lld only without\n",
                 static_cast<long long>(both), static_cast<long long>(only_uneven),
                 static_cast<long long>(only_even));
-    if (const Status st = io::WriteLabelVolumeNifti(diff, g_gap_diff); !st.ok()) {
-      std::fprintf(stderr, "%s\n", st.error().ToString().c_str());
-      return 1;
-    }
+    if (!WriteLabels(diff, g_gap_diff)) return 1;
   }
-  if (!g_labels_out.empty()) {
-    if (const Status st = io::WriteLabelVolumeNifti(result->segmentation.labels, g_labels_out); !st.ok()) {
-      std::fprintf(stderr, "%s\n", st.error().ToString().c_str());
-      return 1;
-    }
-  }
+  if (!g_labels_out.empty() && !WriteLabels(result->segmentation.labels, g_labels_out)) return 1;
   if (truth_path.empty()) return 0;
   auto truth = io::ReadLabelVolumeNifti(truth_path);
   if (!truth.ok()) {

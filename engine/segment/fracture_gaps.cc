@@ -59,37 +59,37 @@ Mask FindFractureGaps(const FloatVolume& smoothed, const Mask& candidates, const
           const int64_t p = smoothed.LinearIndex(i, j, k);
           if (!candidates.voxels[static_cast<size_t>(p)]) continue;
           const float hu = v[p];
+          // The valley test against a flank pair's darker side: deep enough,
+          // and that side at least `floor` (dense, or cortical for uneven flanks).
+          const auto deep_valley = [&](float side, float floor) {
+            const float contrast = side - hu;
+            return contrast > min_contrast && contrast > fraction * (side - soft) && side >= floor;
+          };
           bool gap = false;
           for (size_t d = 0; d < directions.size() && !gap; ++d) {
             const int di = directions[d].x(), dj = directions[d].y(), dk = directions[d].z();
+            // c + r d and c - r d both inside the grid.
+            const auto both_inside = [&](int r) {
+              return i + r * di >= 0 && i + r * di < n.x() && i - r * di >= 0 && i - r * di < n.x() &&
+                     j + r * dj >= 0 && j + r * dj < n.y() && j - r * dj >= 0 && j - r * dj < n.y() &&
+                     k + r * dk >= 0 && k + r * dk < n.z() && k - r * dk >= 0 && k - r * dk < n.z();
+            };
             float near_max = 0;  // brighter of the two samples at r - 1 (r > 1)
             for (int r = 1; r <= radius && !gap; ++r) {
-              // c + r d and c - r d both inside the grid.
-              if (i + r * di < 0 || i + r * di >= n.x() || i - r * di < 0 || i - r * di >= n.x()) break;
-              if (j + r * dj < 0 || j + r * dj >= n.y() || j - r * dj < 0 || j - r * dj >= n.y()) break;
-              if (k + r * dk < 0 || k + r * dk >= n.z() || k - r * dk < 0 || k - r * dk >= n.z()) break;
+              if (!both_inside(r)) break;
               const float va = v[p + r * offsets[d]], vb = v[p - r * offsets[d]];
               const float side = std::min(va, vb);
-              const float contrast = side - hu;
               // Beyond one voxel the valley must already rise (by a quarter) on one side at
               // r - 1: a gap two voxels wide passes, but not the inner face
               // of a curved shell, where a chord tangent to it reaches the
               // cortex at both ends over a flat interior.
-              gap = contrast > min_contrast && contrast > fraction * (side - soft) && side >= dense &&
-                    (r == 1 || near_max - hu > 0.25f * contrast);
+              gap = deep_valley(side, dense) && (r == 1 || near_max - hu > 0.25f * (side - hu));
               near_max = std::max(va, vb);
             }
-            if (gap || !uneven || radius < 2) continue;
             // Flanks at r = 1 on one side and r = 2 on the other (see the header).
-            if (i + 2 * di < 0 || i + 2 * di >= n.x() || i - 2 * di < 0 || i - 2 * di >= n.x()) continue;
-            if (j + 2 * dj < 0 || j + 2 * dj >= n.y() || j - 2 * dj < 0 || j - 2 * dj >= n.y()) continue;
-            if (k + 2 * dk < 0 || k + 2 * dk >= n.z() || k - 2 * dk < 0 || k - 2 * dk >= n.z()) continue;
-            const auto valley = [&](float a, float b) {
-              const float side = std::min(a, b), contrast = side - hu;
-              return contrast > min_contrast && contrast > fraction * (side - soft) && side >= cortical;
-            };
-            gap = valley(v[p + offsets[d]], v[p - 2 * offsets[d]]) ||
-                  valley(v[p + 2 * offsets[d]], v[p - offsets[d]]);
+            if (gap || !uneven || radius < 2 || !both_inside(2)) continue;
+            gap = deep_valley(std::min(v[p + offsets[d]], v[p - 2 * offsets[d]]), cortical) ||
+                  deep_valley(std::min(v[p + 2 * offsets[d]], v[p - offsets[d]]), cortical);
           }
           gaps.voxels[static_cast<size_t>(p)] = gap;
         }
