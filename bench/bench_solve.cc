@@ -15,7 +15,8 @@
 //               [--template-ambiguity-ratio R] [--template-max-rotation DEG] [--fragment-ambiguity-ratio R]
 //               [--no-fibula] [--no-assembly-check] [--oracle] [--true-template] [--no-global]
 //               [--overlap-weight W] [--overlap-tolerance G] [--ambiguity-batches N] [--seed S]
-//               [--ambiguity-contact-margin M]
+//               [--ambiguity-contact-margin M] [--fracture-mating W] [--mating-distance G]
+//               [--mating-allowance G]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
@@ -95,6 +96,9 @@ struct ModeFlags {
   double overlap_weight = -1.0;            // --overlap-weight W: the global alignment's overlap penalty
   double overlap_tolerance = -1.0;         // --overlap-tolerance G: its contact depth, in γ
   double contact_margin = -1.0;  // --ambiguity-contact-margin M (0 = rivals not told apart by contact)
+  double mating_weight = -1.0;   // --fracture-mating W (SolveOptions::fracture_mating_weight; 0 = off)
+  double mating_distance = -1.0;   // --mating-distance G (SolveOptions::mating_distance_gamma)
+  double mating_allowance = -1.0;  // --mating-allowance G (SolveOptions::mating_allowance_gamma)
 };
 
 void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
@@ -113,6 +117,9 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   if (flags.fragment_ambiguity_ratio >= 1.0) options.ambiguity_error_ratio = flags.fragment_ambiguity_ratio;
   if (flags.ambiguity_batches) options.ambiguity_extra_batches = *flags.ambiguity_batches;
   if (flags.contact_margin >= 0) options.ambiguity_contact_margin = flags.contact_margin;
+  if (flags.mating_weight >= 0) options.fracture_mating_weight = flags.mating_weight;
+  if (flags.mating_distance > 0) options.mating_distance_gamma = flags.mating_distance;
+  if (flags.mating_allowance >= 0) options.mating_allowance_gamma = flags.mating_allowance;
   options.template_fibula = flags.fibula;
   options.require_connected = flags.assembly_check;
   options.global_alignment = flags.global;
@@ -559,6 +566,12 @@ int main(int argc, char** argv) {
         flags.assembly_check = false;
       else if (a == "--ambiguity-contact-margin" && i + 1 < argc)
         flags.contact_margin = std::atof(argv[++i]);
+      else if (a == "--fracture-mating" && i + 1 < argc)
+        flags.mating_weight = std::atof(argv[++i]);
+      else if (a == "--mating-distance" && i + 1 < argc)
+        flags.mating_distance = std::atof(argv[++i]);
+      else if (a == "--mating-allowance" && i + 1 < argc)
+        flags.mating_allowance = std::atof(argv[++i]);
       else {
         std::fprintf(stderr, "bench_solve %s: unknown flag %s\n", argv[1], a.c_str());
         return 2;

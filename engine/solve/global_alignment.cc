@@ -54,6 +54,42 @@ int PenetrationRows(int i, const Vertices& moved, const std::vector<GlobalFragme
   return count;
 }
 
+// Rows pulling fragment i's fracture samples (moved by its pose `pose_i`)
+// onto the nearest facing fracture sample of another fragment.
+void MatingRows(int i, const RigidTransform& pose_i, const std::vector<GlobalFragment>& fragments,
+                const std::vector<RigidTransform>& poses, const std::vector<KdTree>& fracture_trees,
+                const GlobalAlignmentOptions& options, std::vector<Row>* rows) {
+  const double gate2 = options.mating_distance_mm * options.mating_distance_mm;
+  const double min_cos = std::cos(options.max_normal_angle_deg * std::numbers::pi / 180.0);
+  const OrientedPoints& own = fragments[static_cast<size_t>(i)].fracture;
+  for (int k = 0; k < own.size(); ++k) {
+    const Eigen::Vector3d p = pose_i.Apply(own.points.row(k).transpose());
+    const Eigen::Vector3d np = pose_i.rotation * own.normals.row(k).transpose();
+    double best = gate2;
+    Row row{};
+    bool found = false;
+    for (size_t j = 0; j < fragments.size(); ++j) {
+      if (static_cast<int>(j) == i || fracture_trees[j].size() == 0) continue;
+      const auto [q, d2] = fracture_trees[j].Nearest(poses[j].Inverse().Apply(p));
+      if (q < 0 || d2 > best) continue;
+      // The partner's normal reversed: facing fracture surfaces agree.
+      const Eigen::Vector3d nq = -(poses[j].rotation * fragments[j].fracture.normals.row(q).transpose());
+      if (np.dot(nq) < min_cos) continue;
+      const Eigen::Vector3d qw = poses[j].Apply(fragments[j].fracture.points.row(q).transpose());
+      best = d2;
+      row = {p, nq, (p - qw).dot(nq), options.mating_weight};
+      found = true;
+    }
+    if (!found) continue;
+    // Apart by no more than the allowance: not pulled (IcpTerm::separation_allowance_mm).
+    if (row.r < 0 && options.mating_allowance_mm > 0) {
+      if (row.r >= -options.mating_allowance_mm) continue;
+      row.r += options.mating_allowance_mm;
+    }
+    rows->push_back(row);
+  }
+}
+
 }  // namespace
 
 Result<GlobalAlignmentResult> GlobalAlignment(const IcpTarget& target, const std::vector<GlobalFragment>& fragments,
@@ -68,6 +104,9 @@ Result<GlobalAlignmentResult> GlobalAlignment(const IcpTarget& target, const std
   std::vector<KdTree> solid_trees;
   solid_trees.reserve(static_cast<size_t>(nf));
   for (const auto& f : fragments) solid_trees.emplace_back(f.solid.points);
+  std::vector<KdTree> fracture_trees;
+  fracture_trees.reserve(static_cast<size_t>(nf));
+  for (const auto& f : fragments) fracture_trees.emplace_back(f.fracture.points);
   const double gate2 = options.max_correspondence_distance_mm * options.max_correspondence_distance_mm;
   const double min_cos = std::cos(options.max_normal_angle_deg * std::numbers::pi / 180.0);
   const bool any_free = std::any_of(fragments.begin(), fragments.end(), [](const GlobalFragment& f) { return !f.fixed; });
@@ -143,6 +182,10 @@ Result<GlobalAlignmentResult> GlobalAlignment(const IcpTarget& target, const std
       }
       if (rows.size() < 12) return;
       if (options.overlap_weight > 0) PenetrationRows(i, m, fragments, out.poses, solid_trees, options, &rows);
+      if (options.mating_weight > 0) {
+        MatingRows(i, out.poses[static_cast<size_t>(i)], fragments, out.poses, fracture_trees, options,
+                   &rows);
+      }
       Eigen::Vector3d center = m.colwise().mean().transpose();
       Eigen::Matrix<double, 6, 6> ata = Eigen::Matrix<double, 6, 6>::Zero();
       Eigen::Matrix<double, 6, 1> atb = Eigen::Matrix<double, 6, 1>::Zero();

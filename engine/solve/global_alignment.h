@@ -22,6 +22,7 @@ struct GlobalFragment {
   OrientedPoints solid;   // all mesh vertices with outward normals, same frame (for overlap)
   RigidTransform pose;    // fractured frame → template frame (start)
   bool fixed = false;     // kept where it is (the base, a fixed manual pose); still claims template points
+  OrientedPoints fracture;  // fracture-surface samples, same frame (for mating; may be empty)
 };
 
 struct GlobalAlignmentOptions {
@@ -37,6 +38,13 @@ struct GlobalAlignmentOptions {
   // its border vertex's tangent plane) is not taken for a penetration.
   double overlap_lateral_mm = 1.0;
   double convergence_mm = 1e-3;                // stop when no point moves more than this
+  // Fracture mating (StagedTestOptions::mating_target, decision 0082): each
+  // fracture sample is also pulled onto the nearest facing fracture sample of
+  // another piece within mating_distance_mm (normals opposed within
+  // max_normal_angle_deg), each pair weighing mating_weight. 0 = off. [0, inf)
+  double mating_weight = 0.0;
+  double mating_distance_mm = 2.0;
+  double mating_allowance_mm = 0.0;  // IcpTerm::separation_allowance_mm; [0, inf)
 };
 
 struct GlobalAlignmentResult {

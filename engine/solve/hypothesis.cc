@@ -120,6 +120,9 @@ HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoi
     out.rejected_at_stage = 0;
     return out;
   }
+  const bool mating = options.mating_weight > 0 && options.mating_source != nullptr &&
+                      options.mating_target != nullptr && options.mating_source->size() > 0 &&
+                      options.mating_target->size() > 0;
   for (int s = 0; s < 3; ++s) {
     IcpOptions icp;
     icp.max_iterations = options.icp_iterations[static_cast<size_t>(s)];
@@ -127,7 +130,15 @@ HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoi
     icp.max_normal_angle_deg = options.max_normal_angle_deg;
     icp.trim_fraction = options.trim_fraction;
     icp.excluded_targets = occupied;
-    out.icp = PointToPlaneIcp(fragment_samples, target, out.pose, icp);
+    out.icp = mating ? PointToPlaneIcp({IcpTerm{&fragment_samples, &target, occupied},
+                                        IcpTerm{.source = options.mating_source,
+                                                .target = options.mating_target,
+                                                .weight = options.mating_weight,
+                                                .max_distance_mm = options.mating_distance_mm,
+                                                .separation_allowance_mm = options.mating_allowance_mm,
+                                                .in_stats = false}},
+                                       out.pose, icp)
+                     : PointToPlaneIcp(fragment_samples, target, out.pose, icp);
     out.pose = out.icp.transform;
     out.iterations += out.icp.iterations;
     out.stage_errors_mm[static_cast<size_t>(s)] = out.icp.stats.mean_abs_distance_mm;

@@ -101,6 +101,25 @@ struct StagedTestOptions {
   // times ambiguity_distance_mm; a probe that stays away and passes is a rival
   // (a slide or spin along a near-cylindrical shaft).
   bool weakest_mode_probes = true;
+  // Fracture mating (decision 0082): at every stage the fragment's fracture
+  // samples (mating_source, fragment frame) are also pulled onto the placed
+  // pieces' fracture surfaces (mating_target: their fracture samples in the
+  // template frame, normals reversed so that facing surfaces agree), each pair
+  // weighing mating_weight against an outer sample's 1. A contralateral
+  // template is not the patient's bone and lets a piece slide along it; the
+  // fracture faces of the pieces around it are the patient's own. Only the
+  // outer samples' fit is judged (the stage errors and fractions). Pairs are
+  // made within mating_distance_mm only (tighter than a loose stage's gate,
+  // which on a poorly fitting template reaches 20 mm: there it dragged pieces
+  // onto surfaces that were not their partners), so a pose away from every
+  // placed piece finds no partner and is refined as before. Null or
+  // mating_weight <= 0: off. Not owned.
+  const OrientedPoints* mating_source = nullptr;
+  const IcpTarget* mating_target = nullptr;
+  double mating_weight = 0.0;
+  double mating_distance_mm = 2.0;  // (0, inf)
+  // Faces apart by at most this are not pulled closer (IcpTerm::separation_allowance_mm). [0, inf)
+  double mating_allowance_mm = 0.0;
   // Pose validation of every pose that passes the three stages (null: none;
   // not owned). A pose it rejects counts as rejected at stage 4.
   const PoseValidationInput* validation = nullptr;

@@ -64,7 +64,7 @@ IcpResult PointToPlaneIcp(const std::vector<IcpTerm>& terms, const RigidTransfor
   for (const IcpTerm& term : terms) n += term.source->size();
   struct Pair {
     Eigen::Vector3d p, q, normal;
-    double r;
+    double r, weight;
   };
   std::vector<Pair> pairs;
   pairs.reserve(static_cast<size_t>(n));
@@ -86,16 +86,23 @@ IcpResult PointToPlaneIcp(const std::vector<IcpTerm>& terms, const RigidTransfor
     for (const IcpTerm& term : terms) {
       const OrientedPoints& source = *term.source;
       const IcpTarget& target = *term.target;
+      const double term_gate2 =
+          term.max_distance_mm > 0 ? std::min(gate2, term.max_distance_mm * term.max_distance_mm) : gate2;
       for (int i = 0; i < source.size(); ++i) {
         const Eigen::Vector3d p = t.Apply(source.points.row(i).transpose());
         const auto [j, d2] = target.tree.Nearest(p);
-        if (j < 0 || d2 > gate2) continue;
+        if (j < 0 || d2 > term_gate2) continue;
         if (term.excluded_targets != nullptr && (*term.excluded_targets)[static_cast<size_t>(j)] != 0) continue;
         const Eigen::Vector3d nq = target.normals.row(j).transpose();
         const Eigen::Vector3d np = t.rotation * source.normals.row(i).transpose();
         if (np.dot(nq) < min_cos) continue;
         const Eigen::Vector3d q = target.points.row(j).transpose();
-        pairs.push_back({p, q, nq, (p - q).dot(nq)});
+        double r = (p - q).dot(nq);
+        if (term.separation_allowance_mm > 0 && r < 0) {
+          if (r >= -term.separation_allowance_mm) continue;  // apart by no more than the allowance
+          r += term.separation_allowance_mm;
+        }
+        pairs.push_back({p, q, nq, r, term.weight});
       }
     }
     if (options.trim_fraction > 0 && pairs.size() > 10) {
@@ -119,8 +126,8 @@ IcpResult PointToPlaneIcp(const std::vector<IcpTerm>& terms, const RigidTransfor
       Eigen::Matrix<double, 6, 1> row;
       row.head<3>() = (pr.p - c).cross(pr.normal);
       row.tail<3>() = pr.normal;
-      ata += row * row.transpose();
-      atb -= row * pr.r;
+      ata += pr.weight * row * row.transpose();
+      atb -= pr.weight * row * pr.r;
     }
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(ata);
     if (eig.eigenvalues()(0) <= 1e-9 * std::max(1.0, eig.eigenvalues()(5))) {
@@ -145,8 +152,10 @@ IcpResult PointToPlaneIcp(const std::vector<IcpTerm>& terms, const RigidTransfor
     result.stop_reason = IcpStopReason::kMaxIterations;
   }
   double sum = 0.0, sum2 = 0.0;
-  int used = 0;
+  int used = 0, counted = 0;
   for (const IcpTerm& term : terms) {
+    if (!term.in_stats) continue;
+    counted += term.source->size();
     const AlignmentStats s = EvaluateAlignment(*term.source, *term.target, result.transform,
                                                options.max_correspondence_distance_mm, term.excluded_targets);
     const int u = s.inliers - s.excluded;
@@ -160,9 +169,9 @@ IcpResult PointToPlaneIcp(const std::vector<IcpTerm>& terms, const RigidTransfor
     result.stats.mean_abs_distance_mm = sum / used;
     result.stats.rms_distance_mm = std::sqrt(sum2 / used);
   }
-  if (n > 0) {
-    result.stats.inlier_fraction = static_cast<double>(result.stats.inliers) / n;
-    result.stats.excluded_fraction = static_cast<double>(result.stats.excluded) / n;
+  if (counted > 0) {
+    result.stats.inlier_fraction = static_cast<double>(result.stats.inliers) / counted;
+    result.stats.excluded_fraction = static_cast<double>(result.stats.excluded) / counted;
   }
   return result;
 }

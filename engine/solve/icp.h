@@ -89,12 +89,27 @@ struct IcpTerm {
   const OrientedPoints* source = nullptr;
   const IcpTarget* target = nullptr;
   const std::vector<uint8_t>* excluded_targets = nullptr;
+  // Weight of each of its pairs in the normal equations (the others' 1). (0, inf)
+  double weight = 1.0;
+  // Its own correspondence gate when tighter than the options' (mm); 0 = the options'.
+  double max_distance_mm = 0.0;
+  // A pair whose point lies in front of its target's surface (negative
+  // point-to-plane residual, the target's normals pointing into the partner)
+  // by at most this is not pulled; one farther off is pulled by the excess
+  // only. Two fracture faces of one break are apart by the lucent line and
+  // both faces' segmentation error at the truth. 0 = none. [0, inf)
+  double separation_allowance_mm = 0.0;
+  // Whether its pairs count in IcpResult::stats. A term that only steers the
+  // fit (fracture mating, StagedTestOptions::mating_target) leaves the
+  // figures the staged test judges to the template term.
+  bool in_stats = true;
 };
 
 // The same ICP over several terms (options.excluded_targets is not used; each
 // term carries its own). Trimming runs over all pairs together. The result's
-// stats are the terms' together: inliers and excluded summed, distances
-// averaged over every used pair.
+// stats are those of the terms with in_stats together: inliers and excluded
+// summed, distances averaged over every used pair, fractions of their source
+// points.
 IcpResult PointToPlaneIcp(const std::vector<IcpTerm>& terms, const RigidTransform& initial,
                           const IcpOptions& options = {});
 

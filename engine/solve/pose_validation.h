@@ -30,6 +30,9 @@ struct SolidNeighbour {
       nullptr;                   // surface points with outward normals, the piece's own frame; not owned
   const KdTree* tree = nullptr;  // over points->points; not owned
   RigidTransform pose;           // piece frame → template frame
+  // Its fracture-surface samples, the piece's own frame (for fracture mating,
+  // StagedTestOptions::mating_target); null = none. Not owned.
+  const OrientedPoints* fracture = nullptr;
 };
 
 struct PoseValidationInput {

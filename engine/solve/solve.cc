@@ -211,11 +211,12 @@ Status Finish(const Prepared& p, const SolveInput& input, const SolveOptions& op
   // Base at 0, then placed fragments.
   std::vector<int> members;  // -1 = base, else fragment index
   std::vector<GlobalFragment> gf;
-  gf.push_back({p.base.model.samples, p.base.solid, base_pose, true});
+  gf.push_back({p.base.model.samples, p.base.solid, base_pose, true, p.base.fracture_samples});
   members.push_back(-1);
   for (size_t k = 0; k < p.fragments.size(); ++k) {
     if (result.fragments[k].status != FragmentStatus::kPlaced) continue;
-    gf.push_back({p.fragments[k].model.samples, p.fragments[k].solid, poses[k], input.fragments[k].fix_pose});
+    gf.push_back({p.fragments[k].model.samples, p.fragments[k].solid, poses[k], input.fragments[k].fix_pose,
+                  p.fragments[k].fracture_samples});
     members.push_back(static_cast<int>(k));
   }
   const GlobalAlignmentOptions go{.max_iterations = options.global_alignment ? options.global_iterations : 0,
@@ -223,7 +224,10 @@ Status Finish(const Prepared& p, const SolveInput& input, const SolveOptions& op
                                   .overlap_weight = options.overlap_weight,
                                   .overlap_tolerance_mm = options.overlap_tolerance_gamma * g,
                                   .overlap_search_mm = 2.0 * g,
-                                  .overlap_lateral_mm = 0.75 * g};
+                                  .overlap_lateral_mm = 0.75 * g,
+                                  .mating_weight = options.fracture_mating_weight,
+                                  .mating_distance_mm = options.mating_distance_gamma * g,
+                                  .mating_allowance_mm = options.mating_allowance_gamma * g};
   GlobalAlignmentOptions before_opts = go;
   before_opts.max_iterations = 0;
   FRACRECON_ASSIGN_OR_RETURN(const GlobalAlignmentResult before, GlobalAlignment(full, gf, before_opts, progress));
@@ -315,6 +319,24 @@ void FillTemplate(const Prepared& p, const RigidTransform& base_pose, TemplateSo
   t.points = p.template_model.dense.size();
   t.samples = p.template_model.samples.size();
   t.spin_images = p.template_model.descriptor_points.size();
+}
+
+// The pieces in place, their fracture samples in the template frame with the
+// normals reversed: the surface a fragment's fracture faces mate with
+// (StagedTestOptions::mating_target).
+IcpTarget MatingTarget(const std::vector<SolidNeighbour>& neighbours) {
+  Eigen::Index n = 0;
+  for (const SolidNeighbour& s : neighbours) n += s.fracture != nullptr ? s.fracture->points.rows() : 0;
+  Vertices points(n, 3), normals(n, 3);
+  Eigen::Index row = 0;
+  for (const SolidNeighbour& s : neighbours) {
+    if (s.fracture == nullptr) continue;
+    const OrientedPoints moved = TransformPoints(*s.fracture, s.pose);
+    points.middleRows(row, moved.points.rows()) = moved.points;
+    normals.middleRows(row, moved.points.rows()) = -moved.normals;
+    row += moved.points.rows();
+  }
+  return IcpTarget(points, normals);
 }
 
 PoseValidationOptions MakeValidationOptions(const SolveOptions& o, double g) {
@@ -617,7 +639,10 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   std::stable_sort(result.placement_order.begin(), result.placement_order.end(),
                    [&](int a, int b) { return p.fragments[static_cast<size_t>(a)].size > p.fragments[static_cast<size_t>(b)].size; });
   // The pieces in place, as solids for the pose validation.
-  std::vector<SolidNeighbour> neighbours = {{.points = &p.base.body, .tree = &p.base.body_tree, .pose = base_pose}};
+  std::vector<SolidNeighbour> neighbours = {{.points = &p.base.body,
+                                             .tree = &p.base.body_tree,
+                                             .pose = base_pose,
+                                             .fracture = &p.base.fracture_samples}};
   int rank = 0;
   // Per fragment, the poses that made it ambiguous in an earlier try (the
   // refused winner and its rival).
@@ -666,6 +691,14 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       const Progress sub = attempt == 0 ? progress.Sub(0.4 + span * rank, 0.4 + span * (rank + 1)) : Progress{};
       PlacementOptions pk = po;
       if (options.pose_validation) pk.staged.validation = &validation;
+      const IcpTarget mating = options.fracture_mating_weight > 0 ? MatingTarget(neighbours) : IcpTarget();
+      if (options.fracture_mating_weight > 0) {
+        pk.staged.mating_source = &f.fracture_samples;
+        pk.staged.mating_target = &mating;
+        pk.staged.mating_weight = options.fracture_mating_weight;
+        pk.staged.mating_distance_mm = options.mating_distance_gamma * g;
+        pk.staged.mating_allowance_mm = options.mating_allowance_gamma * g;
+      }
       FRACRECON_ASSIGN_OR_RETURN(const PlacementResult pr, PlaceFragment(tm, active, full_target, &claimed, f.model, given, pk, sub));
       r.initial_correspondences = pr.initial_correspondences;
       r.candidate_correspondences = pr.candidate_correspondences;
@@ -717,7 +750,10 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
     }
     r.placement_rank = rank++;
     occupy(TransformPoints(f.model.dense, poses[static_cast<size_t>(k)]).points);
-    neighbours.push_back({.points = &f.body, .tree = &f.body_tree, .pose = poses[static_cast<size_t>(k)]});
+    neighbours.push_back({.points = &f.body,
+                          .tree = &f.body_tree,
+                          .pose = poses[static_cast<size_t>(k)],
+                          .fracture = &f.fracture_samples});
     r.seconds += Since(tk);
     return false;
   };
@@ -754,7 +790,10 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       const size_t i = static_cast<size_t>(k);
       if (result.fragments[i].status != FragmentStatus::kPlaced) continue;
       occupy(TransformPoints(p.fragments[i].model.dense, poses[i]).points);
-      neighbours.push_back({.points = &p.fragments[i].body, .tree = &p.fragments[i].body_tree, .pose = poses[i]});
+      neighbours.push_back({.points = &p.fragments[i].body,
+                            .tree = &p.fragments[i].body_tree,
+                            .pose = poses[i],
+                            .fracture = &p.fragments[i].fracture_samples});
     }
     const auto was_removed = [&](int k) { return std::find(removed.begin(), removed.end(), k) != removed.end(); };
     for (const bool removed_pass : {false, true}) {

@@ -158,6 +158,26 @@ struct SolveOptions {
   // ambiguous. Without the fibula the distal-base test also flags right
   // templates (0012; den-s7 at solver seed 3), so it does not refuse there.
   bool refuse_on_ambiguous_template = true;
+  // Fracture mating (decision 0082): in the staged test and in the global
+  // alignment, a fragment's fracture samples are also pulled onto the facing
+  // fracture surfaces of the pieces already in place (base and placed
+  // fragments), each pair weighing fracture_mating_weight against an outer
+  // sample's 1; only the outer samples' fit is judged. The template is another
+  // bone and lets a piece slide along it; its neighbours' fracture faces are
+  // the patient's own. Pairs are made within mating_distance_gamma · γ (and
+  // within the stage's gate): with the stages' gates alone (up to 2 · 4γ_eff,
+  // 21 mm on a poorly fitting template) pieces were pulled onto faces that were
+  // not their partners and 15 instead of 5 were placed more than 5 mm wrong
+  // over bench/solve_cases at solver seeds 1-5; at 2γ it gained nothing. At
+  // 4γ: within 2 mm 218 -> 244 of 590, within 1 mm 116 -> 143, wrong 5 -> 3.
+  // 0 = off. [0, inf), (0, inf)
+  double fracture_mating_weight = 1.0;
+  double mating_distance_gamma = 4.0;
+  // Faces apart by at most this (×γ) are not pulled closer: at the truth two
+  // segmented faces of one break are apart by the lucent line and their
+  // surface errors, and pulling them shut moved exact-mirror pieces 1.0-1.4 mm
+  // off. [0, inf)
+  double mating_allowance_gamma = 1.0;
   // Occupied regions.
   double occupancy_radius_gamma = 2.0;    // 2γ (the paper): template descriptors this near are not matched
   // Template points this near a placed fragment are "claimed": ICP ignores

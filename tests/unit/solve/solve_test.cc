@@ -186,13 +186,24 @@ TEST(Solve, DeformedNoisyContralateralTemplateStillPlacesWithinTolerance) {
   EXPECT_GT(r->template_result.residual_mean_mm, 0.05);  // the template is not the bone
 }
 
+// The synthetic pieces' non-outer faces are a stand-in shell 3 mm under their
+// outer surface (synthetic_fracture.h), not faces that meet a neighbour's
+// across the break: fracture mating (decision 0082) would pair the shells of
+// pieces facing each other across the canal. The tests of the ambiguity
+// machinery on this case run without it.
+SolveOptions WithoutMating() {
+  SolveOptions o;
+  o.fracture_mating_weight = 0.0;
+  return o;
+}
+
 TEST(Solve, AmbiguousFitsAreRefusedNotPlacedWrong) {
   // Without the ambiguity refusal this case places pieces 100+ degrees wrong
   // (bench_solve 5 5 5 0: 7 of 24 placements beyond 5 mm TRE); with it, none.
   int wrong = 0, refused = 0;
   for (int s = 1; s <= 2; ++s) {
     const auto c = CutSyntheticBone(Bone(), 5, 100 + s);
-    const auto r = Solve(MakeSolveInput(c, MakeIntact(Bone(), 200 + s, 0.6, 0.3), s));
+    const auto r = Solve(MakeSolveInput(c, MakeIntact(Bone(), 200 + s, 0.6, 0.3), s), WithoutMating());
     ASSERT_TRUE(r.ok()) << r.error().ToString();
     for (size_t k = 0; k < c.pieces.size(); ++k) {
       const FragmentSolveResult& f = r->fragments[k];
@@ -310,7 +321,7 @@ TEST(Solve, AnInitialPoseThatFitsSettlesAnAmbiguousPiece) {
     SCOPED_TRACE("seed " + std::to_string(s));
     const auto c = CutSyntheticBone(Bone(), 5, 100 + s);
     SolveInput in = MakeSolveInput(c, MakeIntact(Bone(), 200 + s, 0.6, 0.3), s);
-    const auto first = Solve(in);
+    const auto first = Solve(in, WithoutMating());
     ASSERT_TRUE(first.ok()) << first.error().ToString();
     std::vector<size_t> ambiguous;
     for (size_t k = 0; k < c.pieces.size(); ++k) {
@@ -319,7 +330,7 @@ TEST(Solve, AnInitialPoseThatFitsSettlesAnAmbiguousPiece) {
       in.fragments[k].initial_pose = c.pieces[k].truth;
     }
     given += static_cast<int>(ambiguous.size());
-    const auto second = Solve(in);
+    const auto second = Solve(in, WithoutMating());
     ASSERT_TRUE(second.ok()) << second.error().ToString();
     for (const size_t k : ambiguous) {
       const FragmentSolveResult& f = second->fragments[k];
