@@ -169,9 +169,11 @@ struct SolveOptions {
   // 21 mm on a poorly fitting template) pieces were pulled onto faces that were
   // not their partners and 15 instead of 5 were placed more than 5 mm wrong
   // over bench/solve_cases at solver seeds 1-5; at 2γ it gained nothing. At
-  // 4γ: within 2 mm 218 -> 244 of 590, within 1 mm 116 -> 143, wrong 5 -> 3.
+  // 4γ with the allowance below and weight 0.5: within 2 mm 218 -> 249 of
+  // 590, within 1 mm 116 -> 137, wrong 5 -> 3 (weight 1: 252, 140, 4, and
+  // 26 exact-mirror pieces refused as ambiguous against 17; 0.5: 21).
   // 0 = off. [0, inf), (0, inf)
-  double fracture_mating_weight = 1.0;
+  double fracture_mating_weight = 0.5;
   double mating_distance_gamma = 4.0;
   // Faces apart by at most this (×γ) are not pulled closer: at the truth two
   // segmented faces of one break are apart by the lucent line and their
