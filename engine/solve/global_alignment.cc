@@ -54,11 +54,13 @@ int PenetrationRows(int i, const Vertices& moved, const std::vector<GlobalFragme
   return count;
 }
 
-// Rows pulling fragment i's fracture samples (moved by its pose `pose_i`)
-// onto the nearest facing fracture sample of another fragment.
-void MatingRows(int i, const RigidTransform& pose_i, const std::vector<GlobalFragment>& fragments,
-                const std::vector<RigidTransform>& poses, const std::vector<KdTree>& fracture_trees,
+// Rows pulling fragment i's fracture samples (moved by its pose) onto the
+// nearest facing fracture sample of another fragment. `inverse_poses`: the
+// poses' inverses, computed once per iteration.
+void MatingRows(int i, const std::vector<GlobalFragment>& fragments, const std::vector<RigidTransform>& poses,
+                const std::vector<RigidTransform>& inverse_poses, const std::vector<KdTree>& fracture_trees,
                 const GlobalAlignmentOptions& options, std::vector<Row>* rows) {
+  const RigidTransform& pose_i = poses[static_cast<size_t>(i)];
   const double gate2 = options.mating_distance_mm * options.mating_distance_mm;
   const double min_cos = std::cos(options.max_normal_angle_deg * std::numbers::pi / 180.0);
   const OrientedPoints& own = fragments[static_cast<size_t>(i)].fracture;
@@ -70,7 +72,7 @@ void MatingRows(int i, const RigidTransform& pose_i, const std::vector<GlobalFra
     bool found = false;
     for (size_t j = 0; j < fragments.size(); ++j) {
       if (static_cast<int>(j) == i || fracture_trees[j].size() == 0) continue;
-      const auto [q, d2] = fracture_trees[j].Nearest(poses[j].Inverse().Apply(p));
+      const auto [q, d2] = fracture_trees[j].Nearest(inverse_poses[j].Apply(p));
       if (q < 0 || d2 > best) continue;
       // The partner's normal reversed: facing fracture surfaces agree.
       const Eigen::Vector3d nq = -(poses[j].rotation * fragments[j].fracture.normals.row(q).transpose());
@@ -80,13 +82,7 @@ void MatingRows(int i, const RigidTransform& pose_i, const std::vector<GlobalFra
       row = {p, nq, (p - qw).dot(nq), options.mating_weight};
       found = true;
     }
-    if (!found) continue;
-    // Apart by no more than the allowance: not pulled (IcpTerm::separation_allowance_mm).
-    if (row.r < 0 && options.mating_allowance_mm > 0) {
-      if (row.r >= -options.mating_allowance_mm) continue;
-      row.r += options.mating_allowance_mm;
-    }
-    rows->push_back(row);
+    if (found && ApplySeparationAllowance(options.mating_allowance_mm, row.r)) rows->push_back(row);
   }
 }
 
@@ -162,6 +158,10 @@ Result<GlobalAlignmentResult> GlobalAlignment(const IcpTarget& target, const std
     out.iterations = iter + 1;
     std::vector<RigidTransform> next = out.poses;
     std::vector<double> moved_mm(static_cast<size_t>(nf), 0.0);
+    std::vector<RigidTransform> inverse_poses;
+    if (options.mating_weight > 0) {
+      for (const RigidTransform& t : out.poses) inverse_poses.push_back(t.Inverse());
+    }
     tbb::parallel_for(0, nf, [&](int i) {
       const auto& f = fragments[static_cast<size_t>(i)];
       if (f.fixed) return;
@@ -183,8 +183,7 @@ Result<GlobalAlignmentResult> GlobalAlignment(const IcpTarget& target, const std
       if (rows.size() < 12) return;
       if (options.overlap_weight > 0) PenetrationRows(i, m, fragments, out.poses, solid_trees, options, &rows);
       if (options.mating_weight > 0) {
-        MatingRows(i, out.poses[static_cast<size_t>(i)], fragments, out.poses, fracture_trees, options,
-                   &rows);
+        MatingRows(i, fragments, out.poses, inverse_poses, fracture_trees, options, &rows);
       }
       Eigen::Vector3d center = m.colwise().mean().transpose();
       Eigen::Matrix<double, 6, 6> ata = Eigen::Matrix<double, 6, 6>::Zero();

@@ -98,10 +98,7 @@ IcpResult PointToPlaneIcp(const std::vector<IcpTerm>& terms, const RigidTransfor
         if (np.dot(nq) < min_cos) continue;
         const Eigen::Vector3d q = target.points.row(j).transpose();
         double r = (p - q).dot(nq);
-        if (term.separation_allowance_mm > 0 && r < 0) {
-          if (r >= -term.separation_allowance_mm) continue;  // apart by no more than the allowance
-          r += term.separation_allowance_mm;
-        }
+        if (!ApplySeparationAllowance(term.separation_allowance_mm, r)) continue;
         pairs.push_back({p, q, nq, r, term.weight});
       }
     }

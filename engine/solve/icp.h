@@ -105,6 +105,16 @@ struct IcpTerm {
   bool in_stats = true;
 };
 
+// IcpTerm::separation_allowance_mm on a point-to-plane residual `r`: false
+// when the pair lies in front of its target by no more than the allowance
+// (not pulled); otherwise true, with a separation reduced to its excess.
+inline bool ApplySeparationAllowance(double allowance_mm, double& r) {
+  if (allowance_mm <= 0 || r >= 0) return true;
+  if (r >= -allowance_mm) return false;
+  r += allowance_mm;
+  return true;
+}
+
 // The same ICP over several terms (options.excluded_targets is not used; each
 // term carries its own). Trimming runs over all pairs together. The result's
 // stats are those of the terms with in_stats together: inliers and excluded

@@ -178,7 +178,7 @@ struct SolveOptions {
   // Faces apart by at most this (×γ) are not pulled closer: at the truth two
   // segmented faces of one break are apart by the lucent line and their
   // surface errors, and pulling them shut moved exact-mirror pieces 1.0-1.4 mm
-  // off. [0, inf)
+  // off (ReconstructPhantom.ExactMirrorCasePlacesItsFragments). [0, inf)
   double mating_allowance_gamma = 1.0;
   // Occupied regions.
   double occupancy_radius_gamma = 2.0;    // 2γ (the paper): template descriptors this near are not matched
