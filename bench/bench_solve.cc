@@ -2,11 +2,12 @@
 // accuracy over several seeds, for an exact-mirror template and for a
 // deformed, noisy one. Usage:
 //   bench_solve [subdivisions=5] [seeds=5] [pieces=5] [ambiguity_ratio=default] [validation=1]
-//               [retry_within=1] [assembly_check=1]
+//               [retry_within=1] [assembly_check=1] [mating_margin=default]
 // (ambiguity_ratio 0 disables the ambiguity refusal; validation 0 turns off the
 // pose validation and the symmetry probe, docs/decisions/0011; retry_within 0
 // lets a retried ambiguous fragment take any pose, docs/decisions/0055;
-// assembly_check 0 keeps fragments that touch nothing joined to the base, 0054).
+// assembly_check 0 keeps fragments that touch nothing joined to the base, 0054;
+// mating_margin 0 turns off the mated-fraction tie-break, 0083).
 //
 // Second mode, the solver alone on a reconstructed phantom case's segmented
 // and classified surfaces (no segmentation re-run):
@@ -16,7 +17,7 @@
 //               [--no-fibula] [--no-assembly-check] [--oracle] [--true-template] [--no-global]
 //               [--overlap-weight W] [--overlap-tolerance G] [--ambiguity-batches N] [--seed S]
 //               [--ambiguity-contact-margin M] [--fracture-mating W] [--mating-distance G]
-//               [--mating-allowance G]
+//               [--mating-allowance G] [--ambiguity-mating-margin M]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
@@ -96,6 +97,7 @@ struct ModeFlags {
   double overlap_weight = -1.0;            // --overlap-weight W: the global alignment's overlap penalty
   double overlap_tolerance = -1.0;         // --overlap-tolerance G: its contact depth, in γ
   double contact_margin = -1.0;  // --ambiguity-contact-margin M (0 = rivals not told apart by contact)
+  double mating_margin = -1.0;   // --ambiguity-mating-margin M (0: no mated-fraction tie-break)
   double mating_weight = -1.0;   // --fracture-mating W (SolveOptions::fracture_mating_weight; 0 = off)
   double mating_distance = -1.0;   // --mating-distance G (SolveOptions::mating_distance_gamma)
   double mating_allowance = -1.0;  // --mating-allowance G (SolveOptions::mating_allowance_gamma)
@@ -117,6 +119,7 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   if (flags.fragment_ambiguity_ratio >= 1.0) options.ambiguity_error_ratio = flags.fragment_ambiguity_ratio;
   if (flags.ambiguity_batches) options.ambiguity_extra_batches = *flags.ambiguity_batches;
   if (flags.contact_margin >= 0) options.ambiguity_contact_margin = flags.contact_margin;
+  if (flags.mating_margin >= 0) options.ambiguity_mating_margin = flags.mating_margin;
   if (flags.mating_weight >= 0) options.fracture_mating_weight = flags.mating_weight;
   if (flags.mating_distance > 0) options.mating_distance_gamma = flags.mating_distance;
   if (flags.mating_allowance >= 0) options.mating_allowance_gamma = flags.mating_allowance;
@@ -566,6 +569,8 @@ int main(int argc, char** argv) {
         flags.assembly_check = false;
       else if (a == "--ambiguity-contact-margin" && i + 1 < argc)
         flags.contact_margin = std::atof(argv[++i]);
+      else if (a == "--ambiguity-mating-margin" && i + 1 < argc)
+        flags.mating_margin = std::atof(argv[++i]);
       else if (a == "--fracture-mating" && i + 1 < argc)
         flags.mating_weight = std::atof(argv[++i]);
       else if (a == "--mating-distance" && i + 1 < argc)
@@ -595,6 +600,7 @@ int main(int argc, char** argv) {
   }
   if (argc > 6 && std::atoi(argv[6]) == 0) options.retry_within_ambiguous_poses = false;
   if (argc > 7 && std::atoi(argv[7]) == 0) options.require_connected = false;
+  if (argc > 8) options.ambiguity_mating_margin = std::atof(argv[8]);
   int ambiguous_all = 0;
   const Mesh bone = testing::MakeSyntheticBone(*subdivisions);
   std::printf("template: %d vertices, γ = %.3f mm; %d pieces; %d seeds\n", bone.VertexCount(),

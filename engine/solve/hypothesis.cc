@@ -150,6 +150,11 @@ HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoi
       return out;
     }
   }
+  if (mating) {
+    out.mated_fraction =
+        MatedFraction(out.pose, *options.mating_source, *options.mating_target,
+                      options.mating_allowance_mm + options.thresholds_mm[2], options.max_normal_angle_deg);
+  }
   if (options.validation != nullptr) {
     out.validation = ValidatePose(out.pose, *options.validation, fragment_samples, target, options.validation_options);
     if (!out.validation.passed) {
@@ -159,6 +164,26 @@ HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoi
   }
   out.passed = true;
   return out;
+}
+
+bool ClearlyMore(double a, double b, double margin, double ratio) {
+  return margin > 0 && a >= b + margin && a >= ratio * b;
+}
+
+double MatedFraction(const RigidTransform& pose, const OrientedPoints& source, const IcpTarget& target,
+                     double gate_mm, double max_angle_deg) {
+  if (source.size() == 0 || target.size() == 0) return 0.0;
+  const double gate2 = gate_mm * gate_mm;
+  const double min_cos = std::cos(max_angle_deg * std::numbers::pi / 180.0);
+  int mated = 0;
+  for (int i = 0; i < source.size(); ++i) {
+    const Eigen::Vector3d p = pose.Apply(source.points.row(i).transpose());
+    const auto [j, d2] = target.tree.Nearest(p);
+    if (j < 0 || d2 > gate2) continue;
+    const Eigen::Vector3d n = pose.rotation * source.normals.row(i).transpose();
+    if (n.dot(target.normals.row(j).transpose()) >= min_cos) ++mated;
+  }
+  return static_cast<double>(mated) / source.size();
 }
 
 RigidTransform SpunAboutMeanNormal(const OrientedPoints& samples, const RigidTransform& pose) {
@@ -202,27 +227,36 @@ std::vector<HypothesisOutcome> TestBatch(const std::vector<RigidTransform>& pose
   return outcomes;
 }
 
-// Looks for a passing rival of the winner among `outcomes` (see
-// StagedTestOptions::ambiguity_distance_mm); marks `search` ambiguous.
-// Whether fracture contact `a` clearly exceeds `b`
-// (StagedTestOptions::ambiguity_contact_margin and _ratio).
-bool ClearlyMoreContact(double a, double b, const StagedTestOptions& options) {
-  return options.ambiguity_contact_margin > 0 && a >= b + options.ambiguity_contact_margin &&
-         a >= options.ambiguity_contact_ratio * b;
+// +1 when `a` is clearly the better puzzle fit of two far passing poses, -1
+// when `b` is, 0 when neither: by fracture contact
+// (StagedTestOptions::ambiguity_contact_margin), then by the mated fraction
+// (ambiguity_mating_margin). Each figure is asked only when its margin is on.
+int PuzzleFitPreference(const HypothesisOutcome& a, const HypothesisOutcome& b,
+                        const StagedTestOptions& options) {
+  const double ca = a.validation.contact_fraction, cb = b.validation.contact_fraction;
+  if (ClearlyMore(ca, cb, options.ambiguity_contact_margin, options.ambiguity_contact_ratio)) return 1;
+  if (ClearlyMore(cb, ca, options.ambiguity_contact_margin, options.ambiguity_contact_ratio)) return -1;
+  const double ma = a.mated_fraction, mb = b.mated_fraction;
+  if (ma < 0 || mb < 0) return 0;
+  if (ClearlyMore(ma, mb, options.ambiguity_mating_margin, options.ambiguity_mating_ratio)) return 1;
+  if (ClearlyMore(mb, ma, options.ambiguity_mating_margin, options.ambiguity_mating_ratio)) return -1;
+  return 0;
 }
 
 void NoteDismissedRival(const HypothesisOutcome& kept, const HypothesisOutcome& dismissed, double d,
                         HypothesisSearch& search) {
-  char note[200];
+  char note[240];
   std::snprintf(
       note, sizeof note,
-      "a pose %.1f mm away also passed (final error %.2f mm against %.2f) but touches less fracture "
-      "surface (contact %.2f against %.2f)",
+      "a pose %.1f mm away also passed (final error %.2f mm against %.2f) but fits the placed pieces "
+      "less (fracture contact %.2f against %.2f, mated %.2f against %.2f)",
       d, dismissed.stage_errors_mm[2], kept.stage_errors_mm[2], dismissed.validation.contact_fraction,
-      kept.validation.contact_fraction);
+      kept.validation.contact_fraction, dismissed.mated_fraction, kept.mated_fraction);
   search.dismissed_rival_note = note;
 }
 
+// Looks for a passing rival of the winner among `outcomes` (see
+// StagedTestOptions::ambiguity_distance_mm); marks `search` ambiguous.
 void CheckRivals(const std::vector<HypothesisOutcome>& outcomes, const OrientedPoints& samples,
                  const StagedTestOptions& options, HypothesisSearch& search) {
   for (const HypothesisOutcome& q : outcomes) {
@@ -231,13 +265,12 @@ void CheckRivals(const std::vector<HypothesisOutcome>& outcomes, const OrientedP
     if (q.stage_errors_mm[2] > options.ambiguity_error_ratio * winner_error) continue;
     const double d = MeanPoseDistance(samples, q.pose, search.outcome.pose);
     if (d < options.ambiguity_distance_mm) continue;
-    const double winner_contact = search.outcome.validation.contact_fraction;
-    const double contact = q.validation.contact_fraction;
-    if (ClearlyMoreContact(winner_contact, contact, options)) {
+    const int preference = PuzzleFitPreference(search.outcome, q, options);
+    if (preference > 0) {
       NoteDismissedRival(search.outcome, q, d, search);
       continue;
     }
-    if (ClearlyMoreContact(contact, winner_contact, options)) {
+    if (preference < 0) {
       // The rival is the piece's place; the winner gives way, and the
       // remaining poses are measured against the rival.
       NoteDismissedRival(q, search.outcome, d, search);
@@ -250,6 +283,7 @@ void CheckRivals(const std::vector<HypothesisOutcome>& outcomes, const OrientedP
     search.rival_pose = q.pose;
     search.rival_error_mm = q.stage_errors_mm[2];
     search.rival_contact_fraction = q.validation.contact_fraction;
+    search.rival_mated_fraction = q.mated_fraction;
   }
 }
 
@@ -350,15 +384,21 @@ HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
   }
   if (search.ambiguous) {
     search.placed = false;
-    char why[320];
-    std::snprintf(why, sizeof why,
-                  "ambiguous: two poses %.1f mm apart both pass the staged ICP test (final errors %.2f and %.2f mm, "
-                  "fracture contact %.2f and %.2f)%s",
-                  search.rival_distance_mm, search.outcome.stage_errors_mm[2], search.rival_error_mm,
-                  search.outcome.validation.contact_fraction, search.rival_contact_fraction,
-                  search.rival_probe == 1   ? "; the rival is the winner spun 180° about its surface normal"
-                  : search.rival_probe == 2 ? "; the rival is the winner moved along the fit's weakest direction"
-                                            : "");
+    char mated[64] = "";
+    if (search.outcome.mated_fraction >= 0 && search.rival_mated_fraction >= 0) {
+      std::snprintf(mated, sizeof mated, ", mated %.2f and %.2f", search.outcome.mated_fraction,
+                    search.rival_mated_fraction);
+    }
+    char why[384];
+    std::snprintf(
+        why, sizeof why,
+        "ambiguous: two poses %.1f mm apart both pass the staged ICP test (final errors %.2f and %.2f mm, "
+        "fracture contact %.2f and %.2f%s)%s",
+        search.rival_distance_mm, search.outcome.stage_errors_mm[2], search.rival_error_mm,
+        search.outcome.validation.contact_fraction, search.rival_contact_fraction, mated,
+        search.rival_probe == 1   ? "; the rival is the winner spun 180° about its surface normal"
+        : search.rival_probe == 2 ? "; the rival is the winner moved along the fit's weakest direction"
+                                  : "");
     search.why = why;
   } else if (!search.placed) {
     if (n == 0) {

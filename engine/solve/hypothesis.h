@@ -90,6 +90,14 @@ struct StagedTestOptions {
   // default. margin <= 0 disables it. margin [0, 1], ratio [1, inf)
   double ambiguity_contact_margin = 0.0;
   double ambiguity_contact_ratio = 1.5;
+  // The same tie-break on the mated fraction (HypothesisOutcome::mated_fraction,
+  // with fracture mating on): the share of the fragment's fracture samples
+  // that, after the mated refinement, face a placed piece's fracture sample
+  // within mating_allowance_mm + γ (thresholds_mm[2]) with normals within 60°
+  // of opposed. Finer than contact, which counts any surface within 2γ in
+  // any orientation (decision 0083). margin <= 0 disables it. margin [0, 1], ratio [1, inf)
+  double ambiguity_mating_margin = 0.0;
+  double ambiguity_mating_ratio = 1.5;
   // Symmetry probe (with the ambiguity check on): the winner spun 180° about
   // the mean normal of its outer samples, through their centroid, is tested
   // too and counts as a rival when it passes — the spin that maps a patch of
@@ -137,7 +145,22 @@ struct HypothesisOutcome {
   IcpResult icp;  // the last ICP run
   int iterations = 0;  // ICP iterations over all stages
   PoseValidation validation;  // checked when the three stages passed and a validation was given
+  // With fracture mating, when the three stages passed: the share of the
+  // mating source's samples facing a mating target sample (see
+  // StagedTestOptions::ambiguity_mating_margin); -1 without mating.
+  double mated_fraction = -1.0;
 };
+
+// Whether figure `a` clearly exceeds `b`: by `margin` (> 0; <= 0 never) and
+// by the factor `ratio` (the ambiguity tie-breaks' rule).
+bool ClearlyMore(double a, double b, double margin, double ratio);
+
+// The share of `source` samples (moved by `pose`) whose nearest `target`
+// sample lies within gate_mm with its normal within max_angle_deg of the
+// moved sample's (the mating target's normals are reversed, so this means
+// facing). 0 for an empty source or target.
+double MatedFraction(const RigidTransform& pose, const OrientedPoints& source, const IcpTarget& target,
+                     double gate_mm, double max_angle_deg = 60.0);
 
 // `occupied` (#target or null): template points already taken.
 HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoints& fragment_samples,
@@ -162,10 +185,12 @@ struct HypothesisSearch {
   RigidTransform rival_pose;  // the rival's pose, when ambiguous
   double rival_error_mm = 0.0;
   double rival_contact_fraction = 0.0;  // PoseValidation::contact_fraction of the rival (0 without validation)
+  double rival_mated_fraction = -1.0;   // HypothesisOutcome::mated_fraction of the rival
   bool rival_from_symmetry_probe = false;
   int rival_probe = 0;  // 0 none / a tested hypothesis, 1 the 180° spin, 2 a weakest-mode step
-  // The last far passing pose set aside by its lower fracture contact
-  // (ambiguity_contact_margin), for the report; empty when none.
+  // The last far passing pose set aside by its lower fracture contact or
+  // mated fraction (ambiguity_contact_margin, ambiguity_mating_margin), for
+  // the report; empty when none.
   std::string dismissed_rival_note;
 };
 

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <numeric>
 #include <string>
@@ -458,21 +459,52 @@ std::vector<int> CheckAssembly(const Prepared& p, const SolveInput& input, const
 // winning means the new neighbours changed what fits, not that they settled
 // the question (on deformed synthetic templates such third poses were the
 // wrong placements: docs/decisions/0055-solve-retry-keeps-the-ambiguous-poses.md).
+// With SolveOptions::ambiguity_mating_margin, a third pose whose fracture
+// faces clearly meet the pieces in place more than every one of those poses'
+// is the neighbours settling the question, and is accepted with
+// `settled_note` saying so (decision 0083). `mated(pose)`: the pose's mated
+// fraction against the pieces in place now (< 0 without fracture mating).
 // Empty when accepted, else the reason for refusing it.
 std::string RetryLeftTheAmbiguousPoses(const OrientedPoints& samples, const RigidTransform& winner,
                                        const std::vector<RigidTransform>& ambiguous, double distance_mm,
-                                       const SolveOptions& options) {
+                                       const SolveOptions& options,
+                                       const std::function<double(const RigidTransform&)>& mated,
+                                       std::string& settled_note) {
   if (!options.retry_within_ambiguous_poses || ambiguous.empty()) return {};
   double nearest = std::numeric_limits<double>::infinity();
   for (const RigidTransform& a : ambiguous) nearest = std::min(nearest, MeanPoseDistance(samples, a, winner));
   if (nearest <= distance_mm) return {};
-  char why[240];
+  const double winner_mated = mated(winner);
+  bool settled = winner_mated >= 0;
+  char why[320];
+  std::string figures;
+  if (winner_mated >= 0) {
+    std::snprintf(why, sizeof why, " (mated %.2f; the poses it was torn between", winner_mated);
+    figures = why;
+    for (const RigidTransform& a : ambiguous) {
+      const double m = mated(a);
+      settled = settled &&
+                ClearlyMore(winner_mated, m, options.ambiguity_mating_margin, options.ambiguity_mating_ratio);
+      std::snprintf(why, sizeof why, " %.2f", m);
+      figures += why;
+    }
+    figures += ")";
+  }
+  if (settled) {
+    std::snprintf(
+        why, sizeof why,
+        "ambiguous at first; tried again after the other fragments, a third pose %.1f mm away met their "
+        "fracture faces clearly more",
+        nearest);
+    settled_note = why + figures;
+    return {};
+  }
   std::snprintf(
       why, sizeof why,
       "ambiguous, and when tried again after the other fragments a third pose won, %.1f mm from either "
       "of the two that had both fitted",
       nearest);
-  return why;
+  return why + figures;
 }
 
 // The poses an unplaced fragment was torn between, fractured → reduced: a
@@ -537,6 +569,8 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   po.staged.ambiguity_extra_batches = options.ambiguity_extra_batches;
   po.staged.ambiguity_contact_margin = options.ambiguity_contact_margin;
   po.staged.ambiguity_contact_ratio = options.ambiguity_contact_ratio;
+  po.staged.ambiguity_mating_margin = options.ambiguity_mating_margin;
+  po.staged.ambiguity_mating_ratio = options.ambiguity_mating_ratio;
   po.staged.symmetry_probe = options.symmetry_probe;
   po.staged.weakest_mode_probes = options.weakest_mode_probes;
   po.staged.validation_options = MakeValidationOptions(options, g);
@@ -722,10 +756,19 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       }
       if (!pr.dismissed_rival_note.empty()) r.validation_note += "; " + pr.dismissed_rival_note;
       // A manual initial pose that wins is a person's choice, not a third pose.
+      std::string settled_note;
       const std::string refused =
           pr.placed && !pr.winner_was_given_pose
-              ? RetryLeftTheAmbiguousPoses(f.model.samples, pr.pose, ambiguous_poses[static_cast<size_t>(k)],
-                                           po.staged.ambiguity_distance_mm, options)
+              ? RetryLeftTheAmbiguousPoses(
+                    f.model.samples, pr.pose, ambiguous_poses[static_cast<size_t>(k)],
+                    po.staged.ambiguity_distance_mm, options,
+                    [&](const RigidTransform& pose) {
+                      if (options.fracture_mating_weight <= 0) return -1.0;
+                      return MatedFraction(pose, f.fracture_samples, mating,
+                                           pk.staged.mating_allowance_mm + pk.staged.thresholds_mm[2],
+                                           pk.staged.max_normal_angle_deg);
+                    },
+                    settled_note)
               : std::string();
       if (pr.ambiguous) {
         ambiguous_poses[static_cast<size_t>(k)].push_back(pr.outcome.pose);
@@ -742,6 +785,7 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
         spdlog::debug("solve: fragment {} unplaced: {}", in.id, r.why_unplaced);
         return pr.ambiguous;
       }
+      if (!settled_note.empty()) r.validation_note += "; " + settled_note;
       r.status = FragmentStatus::kPlaced;
       r.why_unplaced.clear();  // a reason from an earlier try
       r.candidate_transforms.clear();

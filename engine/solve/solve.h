@@ -96,7 +96,8 @@ struct SolveOptions {
   bool retry_ambiguous = true;
   // A retried fragment (after an ambiguity refusal, or in the assembly
   // check's second search) is placed only at one of the poses that made it
-  // ambiguous; a third pose winning leaves it unplaced.
+  // ambiguous; a third pose winning leaves it unplaced, unless its fracture
+  // faces clearly meet the placed pieces' more (ambiguity_mating_margin).
   bool retry_within_ambiguous_poses = true;
   // Batches after the winner's searched for a rival; negative = all the
   // remaining hypotheses (StagedTestOptions::ambiguity_extra_batches).
@@ -108,6 +109,17 @@ struct SolveOptions {
   // 26 cases, for 2 more within 2 mm (decision 0072).
   double ambiguity_contact_margin = 0.0;
   double ambiguity_contact_ratio = 1.5;
+  // The same by the mated fraction, with fracture mating on: the share of a
+  // pose's fracture samples facing a placed piece's fracture samples within
+  // (mating_allowance_gamma + 1)·γ after the mated refinement
+  // (StagedTestOptions::ambiguity_mating_margin). The retry's third pose
+  // (retry_within_ambiguous_poses) is accepted by the same rule against
+  // every pose it was torn between. 0 disables. At 0.2, over
+  // bench/solve_cases' 26 cases at seeds 1-5: within 2 mm 249 -> 285 of 590,
+  // wrong > 5 mm 3 -> 3 (the same pieces); lower margins placed more wrong
+  // (decision 0083).
+  double ambiguity_mating_margin = 0.2;
+  double ambiguity_mating_ratio = 1.5;
   // Template alignment: a contralateral bone is not the patient's own, so its
   // staged thresholds are looser (see docs/decisions/0010-solve-template.md).
   TemplateCoarse template_coarse = TemplateCoarse::kAuto;

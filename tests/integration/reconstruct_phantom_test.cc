@@ -81,15 +81,20 @@ void ExpectNoConfidentWrongPlacement(const evaluate::CaseEvaluation& e) {
   }
 }
 
-TEST(ReconstructPhantom, ExactMirrorCasePlacesItsFragments) {
-  testing::TempDir dir("reconstruct-exact");
+// A small exact-mirror case: the intact limb is the fractured one's mirror.
+phantom::PhantomOptions ExactMirrorPhantom(uint64_t seed, int fragments) {
   phantom::PhantomOptions options;
-  options.seed = 3;
-  options.fragments = 4;
+  options.seed = seed;
+  options.fragments = fragments;
   options.size = phantom::PhantomSize::kSmall;
   options.asymmetry_mm = 0.0;
+  return options;
+}
+
+TEST(ReconstructPhantom, ExactMirrorCasePlacesItsFragments) {
+  testing::TempDir dir("reconstruct-exact");
   CaseRun run;
-  ASSERT_NO_FATAL_FAILURE(RunCase(options, dir.path(), run));
+  ASSERT_NO_FATAL_FAILURE(RunCase(ExactMirrorPhantom(3, 4), dir.path(), run));
   ExpectResultDirectory(dir / "out");
   const auto& e = run.evaluation;
   EXPECT_TRUE(e.base_matched);
@@ -102,6 +107,55 @@ TEST(ReconstructPhantom, ExactMirrorCasePlacesItsFragments) {
   // it is printed for the record, not asserted: the placement targets above
   // are what this test holds.
   std::printf("  global alignment error %.3f mm (target 0.35 mm)\n", run.result.global_alignment_error_mm);
+}
+
+// Fragments within 1 mm TRE (the base, at 0, among them).
+int WithinOneMm(const evaluate::CaseEvaluation& e) {
+  int n = 0;
+  for (const auto& f : e.fragments) {
+    if (f.tre_mm && *f.tre_mm <= 1.0) ++n;
+  }
+  return n;
+}
+
+// An exact-mirror case with eight fragments, where shaft pieces fit the
+// template as well at a pose 20-30 mm along it as at their own. Their
+// neighbours' fracture faces tell them apart (decision 0083): a pose whose
+// fracture samples face the placed pieces' clearly more wins the tie, on
+// the first search and when a retry finds a third pose. Re-solved with that
+// tie-break off (ambiguity_mating_margin 0), pieces are refused instead.
+TEST(ReconstructPhantom, ExactMirrorPiecesAreToldApartByTheirNeighboursFractureFaces) {
+  testing::TempDir dir("reconstruct-mated");
+  CaseRun run;
+  ASSERT_NO_FATAL_FAILURE(RunCase(ExactMirrorPhantom(5, 8), dir.path(), run));
+  const auto& e = run.evaluation;
+  EXPECT_TRUE(e.base_matched);
+  ExpectNoConfidentWrongPlacement(e);
+  const int mated = WithinOneMm(e);
+
+  // The same segmentation and classification, solved without the tie-break.
+  const fs::path off = dir / "off";
+  fs::copy(dir / "out", off, fs::copy_options::recursive);
+  pipeline::CaseState state;
+  pipeline::ReconstructOptions ro;
+  ro.engine_version = "test";
+  ro.solve.ambiguity_mating_margin = 0.0;
+  for (const Status& st :
+       {pipeline::LoadSegmentArtifacts(off, state), pipeline::LoadClassifyArtifacts(off, state)}) {
+    ASSERT_TRUE(st.ok()) << st.error().ToString();
+  }
+  for (const Status& st :
+       {pipeline::RunSolveStage(ro, state, off), pipeline::RunAnalyzeStage(ro, state, off)}) {
+    ASSERT_TRUE(st.ok()) << st.error().ToString();
+  }
+  auto before = evaluate::EvaluateCase(dir / "case", off);
+  ASSERT_TRUE(before.ok()) << before.error().ToString();
+  ExpectNoConfidentWrongPlacement(*before);
+  const int unmated = WithinOneMm(*before);
+  std::printf("  within 1 mm: %d with the tie-break, %d without (of %d true)\n", mated, unmated,
+              e.fragments_true);
+  EXPECT_GE(mated, unmated + 2);
+  EXPECT_GE(mated, e.fragments_true - 1);  // 8 of 8 measured
 }
 
 // An asymmetric case whose five fragments segment apart (Dice 0.89-0.98).

@@ -3,6 +3,7 @@
 // surface, fitted to the template, leaves free.
 #include <cmath>
 #include <numbers>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -154,6 +155,81 @@ TEST(FractureMating, TheStagedTestRefinesOntoTheNeighbourWhenGivenOne) {
   const HypothesisOutcome far_plain = TestHypothesis(Rolled(180), s.fragment_outer, shaft, nullptr, o);
   EXPECT_NEAR(AngleBetween(far.pose, far_plain.pose) / kRad, 0.0, 0.01);
   EXPECT_NEAR((far.pose.translation - far_plain.pose.translation).norm(), 0.0, 0.01);
+}
+
+// A cylinder sampled on a grid of 2° by 1 mm (radius 12 mm, z from -40 to
+// 40): a half turn about its axis maps the grid onto itself, so a patch fits
+// it exactly at both rolls; only its fracture face tells them apart.
+OrientedPoints GridCylinder() {
+  const int around = 180, along = 81;
+  OrientedPoints c;
+  c.points.resize(around * along, 3);
+  c.normals.resize(around * along, 3);
+  for (int i = 0; i < around; ++i) {
+    const double a = 2.0 * i * kRad;
+    for (int k = 0; k < along; ++k) {
+      c.points.row(i * along + k) << 12.0 * std::cos(a), 12.0 * std::sin(a), k - 40.0;
+      c.normals.row(i * along + k) << std::cos(a), std::sin(a), 0.0;
+    }
+  }
+  return c;
+}
+
+TEST(FractureMating, TheMatedFractionCountsFacingFracturePairsWithinTheGate) {
+  const Shaft s = MakeShaft();
+  const IcpTarget mating = MatingTargetOf(s.base_fracture);
+  EXPECT_DOUBLE_EQ(MatedFraction(RigidTransform::Identity(), s.fragment_fracture, mating, 1.0), 1.0);
+  // Half a turn away the face is on the other side of the axis.
+  EXPECT_DOUBLE_EQ(MatedFraction(Rolled(180), s.fragment_fracture, mating, 1.0), 0.0);
+  // Moved 1.5 mm off the base's face: outside a 1 mm gate, inside a 2 mm one.
+  RigidTransform apart;
+  apart.translation = Eigen::Vector3d(0.0, -1.5, 0.0);
+  EXPECT_DOUBLE_EQ(MatedFraction(apart, s.fragment_fracture, mating, 1.0), 0.0);
+  EXPECT_DOUBLE_EQ(MatedFraction(apart, s.fragment_fracture, mating, 2.0), 1.0);
+  // Touching but not facing (the base's normals not reversed): no mate.
+  const IcpTarget same_way(s.base_fracture.points, s.base_fracture.normals);
+  EXPECT_DOUBLE_EQ(MatedFraction(RigidTransform::Identity(), s.fragment_fracture, same_way, 1.0), 0.0);
+}
+
+TEST(FractureMating, OfTwoPosesThatFitTheTemplateAlikeTheMatedOneIsTakenWithTheMatingMargin) {
+  const Shaft s = MakeShaft();
+  const OrientedPoints cylinder = GridCylinder();
+  const IcpTarget target(cylinder.points, cylinder.normals);
+  std::vector<int> patch;
+  for (int v = 0; v < cylinder.size(); ++v) {
+    const Eigen::Vector3d p = cylinder.points.row(v).transpose();
+    const double azimuth = std::atan2(p.y(), p.x());
+    if (p.z() >= 0 && p.z() <= 20 && azimuth >= 1 * kRad && azimuth <= 89 * kRad) patch.push_back(v);
+  }
+  // The patch's samples 0.3 mm proud of the cylinder, so that both rolls fit
+  // with the same non-zero error (the ambiguity ratio compares errors).
+  OrientedPoints outer = SelectPoints(cylinder, patch);
+  outer.points.leftCols(2) *= 12.3 / 12.0;
+  const IcpTarget mating = MatingTargetOf(s.base_fracture);
+  StagedTestOptions o;
+  o.thresholds_mm = {4.0, 2.0, 1.0};
+  o.ambiguity_distance_mm = 2.0;
+  o.mating_source = &s.fragment_fracture;
+  o.mating_target = &mating;
+  o.mating_weight = 0.5;
+  // The half turn comes first and fits as well: without the margin the piece is ambiguous.
+  const std::vector<RigidTransform> poses = {Rolled(180), RigidTransform::Identity()};
+  const HypothesisSearch tied = TestHypothesesInOrder(poses, outer, target, nullptr, o);
+  EXPECT_FALSE(tied.placed);
+  EXPECT_TRUE(tied.ambiguous);
+  EXPECT_NE(tied.why.find("mated 0.00 and 1.00"), std::string::npos) << tied.why;
+  o.ambiguity_mating_margin = 0.2;
+  const HypothesisSearch told = TestHypothesesInOrder(poses, outer, target, nullptr, o);
+  ASSERT_TRUE(told.placed) << told.why;
+  EXPECT_LT(RollDegrees(told.outcome.pose), 0.2);
+  EXPECT_DOUBLE_EQ(told.outcome.mated_fraction, 1.0);
+  EXPECT_NE(told.dismissed_rival_note.find("mated 0.00 against 1.00"), std::string::npos)
+      << told.dismissed_rival_note;
+  // Without mating there is no mated fraction, and the margin cannot tell them apart.
+  o.mating_weight = 0.0;
+  const HypothesisSearch blind = TestHypothesesInOrder(poses, outer, target, nullptr, o);
+  EXPECT_TRUE(blind.ambiguous);
+  EXPECT_DOUBLE_EQ(blind.outcome.mated_fraction, -1.0);
 }
 
 TEST(FractureMating, GlobalAlignmentPullsAFreePieceOntoTheFixedBasesFractureFace) {
