@@ -2,12 +2,13 @@
 // accuracy over several seeds, for an exact-mirror template and for a
 // deformed, noisy one. Usage:
 //   bench_solve [subdivisions=5] [seeds=5] [pieces=5] [ambiguity_ratio=default] [validation=1]
-//               [retry_within=1] [assembly_check=1] [mating_margin=default]
+//               [retry_within=1] [assembly_check=1] [mating_margin=default] [mating_weight=default]
 // (ambiguity_ratio 0 disables the ambiguity refusal; validation 0 turns off the
 // pose validation and the symmetry probe, docs/decisions/0011; retry_within 0
 // lets a retried ambiguous fragment take any pose, docs/decisions/0055;
 // assembly_check 0 keeps fragments that touch nothing joined to the base, 0054;
-// mating_margin 0 turns off the mated-fraction tie-break, 0083).
+// mating_margin 0 turns off the mated-fraction tie-break, 0083; mating_weight 0
+// turns off fracture mating, 0082).
 //
 // Second mode, the solver alone on a reconstructed phantom case's segmented
 // and classified surfaces (no segmentation re-run):
@@ -601,6 +602,7 @@ int main(int argc, char** argv) {
   if (argc > 6 && std::atoi(argv[6]) == 0) options.retry_within_ambiguous_poses = false;
   if (argc > 7 && std::atoi(argv[7]) == 0) options.require_connected = false;
   if (argc > 8) options.ambiguity_mating_margin = std::atof(argv[8]);
+  if (argc > 9) options.fracture_mating_weight = std::atof(argv[9]);
   int ambiguous_all = 0;
   const Mesh bone = testing::MakeSyntheticBone(*subdivisions);
   std::printf("template: %d vertices, γ = %.3f mm; %d pieces; %d seeds\n", bone.VertexCount(),
