@@ -120,9 +120,7 @@ HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoi
     out.rejected_at_stage = 0;
     return out;
   }
-  const bool mating = options.mating_weight > 0 && options.mating_source != nullptr &&
-                      options.mating_target != nullptr && options.mating_source->size() > 0 &&
-                      options.mating_target->size() > 0;
+  const bool mating = FractureMatingOn(options);
   for (int s = 0; s < 3; ++s) {
     IcpOptions icp;
     icp.max_iterations = options.icp_iterations[static_cast<size_t>(s)];
@@ -150,11 +148,7 @@ HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoi
       return out;
     }
   }
-  if (mating) {
-    out.mated_fraction =
-        MatedFraction(out.pose, *options.mating_source, *options.mating_target,
-                      options.mating_allowance_mm + options.thresholds_mm[2], options.max_normal_angle_deg);
-  }
+  out.mated_fraction = MatedFraction(out.pose, options);
   if (options.validation != nullptr) {
     out.validation = ValidatePose(out.pose, *options.validation, fragment_samples, target, options.validation_options);
     if (!out.validation.passed) {
@@ -184,6 +178,17 @@ double MatedFraction(const RigidTransform& pose, const OrientedPoints& source, c
     if (n.dot(target.normals.row(j).transpose()) >= min_cos) ++mated;
   }
   return static_cast<double>(mated) / source.size();
+}
+
+bool FractureMatingOn(const StagedTestOptions& options) {
+  return options.mating_weight > 0 && options.mating_source != nullptr && options.mating_target != nullptr &&
+         options.mating_source->size() > 0 && options.mating_target->size() > 0;
+}
+
+double MatedFraction(const RigidTransform& pose, const StagedTestOptions& options) {
+  if (!FractureMatingOn(options)) return -1.0;
+  return MatedFraction(pose, *options.mating_source, *options.mating_target,
+                       options.mating_allowance_mm + options.thresholds_mm[2], options.max_normal_angle_deg);
 }
 
 RigidTransform SpunAboutMeanNormal(const OrientedPoints& samples, const RigidTransform& pose) {

@@ -162,6 +162,14 @@ bool ClearlyMore(double a, double b, double margin, double ratio);
 double MatedFraction(const RigidTransform& pose, const OrientedPoints& source, const IcpTarget& target,
                      double gate_mm, double max_angle_deg = 60.0);
 
+// Whether `options` turn fracture mating on (a weight, a source and a target, neither empty).
+bool FractureMatingOn(const StagedTestOptions& options);
+
+// HypothesisOutcome::mated_fraction of `pose` under `options`: the mating
+// source against the mating target, gate mating_allowance_mm + γ
+// (thresholds_mm[2]), the ICP's normal angle; -1 when mating is off.
+double MatedFraction(const RigidTransform& pose, const StagedTestOptions& options);
+
 // `occupied` (#target or null): template points already taken.
 HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoints& fragment_samples,
                                  const IcpTarget& target, const std::vector<uint8_t>* occupied,

@@ -4,7 +4,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <functional>
 #include <limits>
 #include <numeric>
 #include <string>
@@ -462,19 +461,18 @@ std::vector<int> CheckAssembly(const Prepared& p, const SolveInput& input, const
 // With SolveOptions::ambiguity_mating_margin, a third pose whose fracture
 // faces clearly meet the pieces in place more than every one of those poses'
 // is the neighbours settling the question, and is accepted with
-// `settled_note` saying so (decision 0083). `mated(pose)`: the pose's mated
-// fraction against the pieces in place now (< 0 without fracture mating).
+// `settled_note` saying so (decision 0083). `staged`: this try's staged
+// test, whose mating target holds the pieces in place now.
 // Empty when accepted, else the reason for refusing it.
 std::string RetryLeftTheAmbiguousPoses(const OrientedPoints& samples, const RigidTransform& winner,
                                        const std::vector<RigidTransform>& ambiguous, double distance_mm,
-                                       const SolveOptions& options,
-                                       const std::function<double(const RigidTransform&)>& mated,
+                                       const SolveOptions& options, const StagedTestOptions& staged,
                                        std::string& settled_note) {
   if (!options.retry_within_ambiguous_poses || ambiguous.empty()) return {};
   double nearest = std::numeric_limits<double>::infinity();
   for (const RigidTransform& a : ambiguous) nearest = std::min(nearest, MeanPoseDistance(samples, a, winner));
   if (nearest <= distance_mm) return {};
-  const double winner_mated = mated(winner);
+  const double winner_mated = MatedFraction(winner, staged);
   bool settled = winner_mated >= 0;
   char why[320];
   std::string figures;
@@ -482,7 +480,7 @@ std::string RetryLeftTheAmbiguousPoses(const OrientedPoints& samples, const Rigi
     std::snprintf(why, sizeof why, " (mated %.2f; the poses it was torn between", winner_mated);
     figures = why;
     for (const RigidTransform& a : ambiguous) {
-      const double m = mated(a);
+      const double m = MatedFraction(a, staged);
       settled = settled &&
                 ClearlyMore(winner_mated, m, options.ambiguity_mating_margin, options.ambiguity_mating_ratio);
       std::snprintf(why, sizeof why, " %.2f", m);
@@ -759,16 +757,8 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
       std::string settled_note;
       const std::string refused =
           pr.placed && !pr.winner_was_given_pose
-              ? RetryLeftTheAmbiguousPoses(
-                    f.model.samples, pr.pose, ambiguous_poses[static_cast<size_t>(k)],
-                    po.staged.ambiguity_distance_mm, options,
-                    [&](const RigidTransform& pose) {
-                      if (options.fracture_mating_weight <= 0) return -1.0;
-                      return MatedFraction(pose, f.fracture_samples, mating,
-                                           pk.staged.mating_allowance_mm + pk.staged.thresholds_mm[2],
-                                           pk.staged.max_normal_angle_deg);
-                    },
-                    settled_note)
+              ? RetryLeftTheAmbiguousPoses(f.model.samples, pr.pose, ambiguous_poses[static_cast<size_t>(k)],
+                                           po.staged.ambiguity_distance_mm, options, pk.staged, settled_note)
               : std::string();
       if (pr.ambiguous) {
         ambiguous_poses[static_cast<size_t>(k)].push_back(pr.outcome.pose);
