@@ -18,7 +18,8 @@
 //               [--no-fibula] [--no-assembly-check] [--oracle] [--true-template] [--no-global]
 //               [--overlap-weight W] [--overlap-tolerance G] [--ambiguity-batches N] [--seed S]
 //               [--ambiguity-contact-margin M] [--fracture-mating W] [--mating-distance G]
-//               [--mating-allowance G] [--ambiguity-mating-margin M]
+//               [--mating-allowance G] [--ambiguity-mating-margin M] [--passing]
+//               [--matches-per-point N] [--max-hypotheses N] [--split-fraction F]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
@@ -102,6 +103,10 @@ struct ModeFlags {
   double mating_weight = -1.0;   // --fracture-mating W (SolveOptions::fracture_mating_weight; 0 = off)
   double mating_distance = -1.0;   // --mating-distance G (SolveOptions::mating_distance_gamma)
   double mating_allowance = -1.0;  // --mating-allowance G (SolveOptions::mating_allowance_gamma)
+  int matches_per_point = 0;       // --matches-per-point N (SolveOptions::matches_per_point; 0 = default)
+  int max_hypotheses = 0;          // --max-hypotheses N (SolveOptions::max_hypotheses; 0 = default)
+  double split_fraction = -1.0;    // --split-fraction F (SolveOptions::candidate_split_fraction)
+  bool passing = false;  // --passing: what the fragment's search saw (FragmentSolveResult::passing_poses)
 };
 
 void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
@@ -124,6 +129,10 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   if (flags.mating_weight >= 0) options.fracture_mating_weight = flags.mating_weight;
   if (flags.mating_distance > 0) options.mating_distance_gamma = flags.mating_distance;
   if (flags.mating_allowance >= 0) options.mating_allowance_gamma = flags.mating_allowance;
+  options.test_every_far_pose = flags.passing;
+  if (flags.matches_per_point > 0) options.matches_per_point = flags.matches_per_point;
+  if (flags.max_hypotheses > 0) options.max_hypotheses = flags.max_hypotheses;
+  if (flags.split_fraction > 0) options.candidate_split_fraction = flags.split_fraction;
   options.template_fibula = flags.fibula;
   options.require_connected = flags.assembly_check;
   options.global_alignment = flags.global;
@@ -179,6 +188,46 @@ bool SetTrueTemplatePose(const std::filesystem::path& case_dir, const pipeline::
   options.template_pose = *pose;
   options.fix_template_pose = true;
   return true;
+}
+
+// --passing: what a fragment's last search saw (FragmentSolveResult::
+// passing_poses, every far hypothesis tested): how many poses passed; the one
+// nearest the truth (its TRE, final error, mated fraction, and how many
+// passing poses fit the template better); then every passing pose as
+// TRE/error/mated/distance from the most mated one/distance from the
+// best-fitting one (mean vertex displacements, mm), for studying a choice
+// rule offline (decision 0084).
+std::string PassingSummary(const std::vector<solve::PassingPose>& passing, const Vertices& truth_surface,
+                           const RigidTransform& truth_pose) {
+  if (passing.empty()) return "  passing 0";
+  const auto distance = [&](const RigidTransform& a, const RigidTransform& b) {
+    return evaluate::TargetRegistrationError(truth_surface, a, b).mean_mm;
+  };
+  size_t nearest = 0, most_mated = 0, fittest = 0;
+  std::vector<double> tre(passing.size());
+  for (size_t j = 0; j < passing.size(); ++j) {
+    tre[j] = distance(passing[j].pose, truth_pose);
+    if (tre[j] < tre[nearest]) nearest = j;
+    if (passing[j].mated_fraction > passing[most_mated].mated_fraction) most_mated = j;
+    if (passing[j].error_mm < passing[fittest].error_mm) fittest = j;
+  }
+  const auto better_fits = std::count_if(passing.begin(), passing.end(), [&](const solve::PassingPose& q) {
+    return q.error_mm < passing[nearest].error_mm;
+  });
+  char line[256];
+  std::snprintf(line, sizeof line,
+                "  passing %zu nearest tre %.2f error %.2f mated %.2f rank %td; min error %.2f max mated "
+                "%.2f\n      poses",
+                passing.size(), tre[nearest], passing[nearest].error_mm, passing[nearest].mated_fraction,
+                better_fits, passing[fittest].error_mm, passing[most_mated].mated_fraction);
+  std::string text = line;
+  for (size_t j = 0; j < passing.size(); ++j) {
+    std::snprintf(line, sizeof line, " %.2f/%.2f/%.2f/%.1f/%.1f", tre[j], passing[j].error_mm,
+                  passing[j].mated_fraction, distance(passing[j].pose, passing[most_mated].pose),
+                  distance(passing[j].pose, passing[fittest].pose));
+    text += line;
+  }
+  return text;
 }
 
 int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& source,
@@ -244,17 +293,28 @@ int Resolve(const std::filesystem::path& case_dir, const std::filesystem::path& 
     }
     return text;
   };
+  const auto passing_summary = [&](const evaluate::FragmentEvaluation& f,
+                                   const solve::FragmentSolveResult* s) {
+    if (!flags.passing || s == nullptr) return std::string();
+    const auto& truth = data->truth.fragments;
+    for (size_t i = 0; i < truth.size(); ++i) {
+      if (truth[i].id == f.truth_id)
+        return PassingSummary(s->passing_poses, data->truth_surfaces[i], truth[i].transform);
+    }
+    return std::string();
+  };
   int le1 = 0, le2 = 0, wrong = 0, unplaced = 0, notfound = 0, mid = 0;
   for (const auto& f : evaluation->fragments) {
     if (f.truth_is_base) continue;
     const solve::FragmentSolveResult* s = f.predicted_id && by_id.count(*f.predicted_id) ? by_id[*f.predicted_id] : nullptr;
-    std::printf("  %-4s -> %-4s %-9s tre %8s rot %7s  %s%s%s\n", f.truth_id.c_str(),
+    std::printf("  %-4s -> %-4s %-9s tre %8s rot %7s  %s%s%s%s\n", f.truth_id.c_str(),
                 f.predicted_id.value_or("-").c_str(),
                 f.predicted_status ? std::string(io::ToString(*f.predicted_status)).c_str() : "not-found",
                 f.tre_mm ? std::to_string(*f.tre_mm).substr(0, 7).c_str() : "-",
                 f.rotation_error_deg ? std::to_string(*f.rotation_error_deg).substr(0, 6).c_str() : "-",
                 s != nullptr ? s->why_unplaced.c_str() : "",
-                s != nullptr ? ("  [" + s->validation_note + "]").c_str() : "", candidate_tres(f, s).c_str());
+                s != nullptr ? ("  [" + s->validation_note + "]").c_str() : "", candidate_tres(f, s).c_str(),
+                passing_summary(f, s).c_str());
     if (!f.predicted_id) {
       ++notfound;
     } else if (!f.tre_mm) {
@@ -578,6 +638,14 @@ int main(int argc, char** argv) {
         flags.mating_distance = std::atof(argv[++i]);
       else if (a == "--mating-allowance" && i + 1 < argc)
         flags.mating_allowance = std::atof(argv[++i]);
+      else if (a == "--matches-per-point" && i + 1 < argc)
+        flags.matches_per_point = std::atoi(argv[++i]);
+      else if (a == "--max-hypotheses" && i + 1 < argc)
+        flags.max_hypotheses = std::atoi(argv[++i]);
+      else if (a == "--split-fraction" && i + 1 < argc)
+        flags.split_fraction = std::atof(argv[++i]);
+      else if (a == "--passing" && resolve)
+        flags.passing = true;
       else {
         std::fprintf(stderr, "bench_solve %s: unknown flag %s\n", argv[1], a.c_str());
         return 2;

@@ -265,6 +265,12 @@ void NoteDismissedRival(const HypothesisOutcome& kept, const HypothesisOutcome& 
 void CheckRivals(const std::vector<HypothesisOutcome>& outcomes, const OrientedPoints& samples,
                  const StagedTestOptions& options, HypothesisSearch& search) {
   for (const HypothesisOutcome& q : outcomes) {
+    if (q.passed) {
+      search.passing.push_back({.pose = q.pose,
+                                .error_mm = q.stage_errors_mm[2],
+                                .mated_fraction = q.mated_fraction,
+                                .contact_fraction = q.validation.contact_fraction});
+    }
     if (!q.passed || search.ambiguous) continue;
     const double winner_error = search.outcome.stage_errors_mm[2];
     if (q.stage_errors_mm[2] > options.ambiguity_error_ratio * winner_error) continue;
@@ -338,7 +344,7 @@ HypothesisSearch TestHypothesesInOrder(const std::vector<RigidTransform>& poses,
           const int extra_end = options.ambiguity_extra_batches < 0
                                     ? n
                                     : std::min(n, b1 + options.ambiguity_extra_batches * batch);
-          if (!search.ambiguous && b1 < extra_end) {
+          if ((!search.ambiguous || options.test_every_far_pose) && b1 < extra_end) {
             // A hypothesis that starts within the ambiguity distance of the
             // winner is in its basin: ICP brings it back there, not to a
             // rival, so it is not tested (descriptor hypotheses crowd around

@@ -79,6 +79,11 @@ struct StagedTestOptions {
   double ambiguity_distance_mm = 0.0;
   double ambiguity_error_ratio = 1.25;
   int ambiguity_extra_batches = -1;
+  // Diagnostics: once the winner's batch is ambiguous the remaining far
+  // hypotheses are normally not tested (the verdict cannot change); with
+  // this they are, so that HypothesisSearch::passing holds every passing
+  // pose. The result is the same; only the time and `passing` differ.
+  bool test_every_far_pose = false;
   // Two such poses are told apart by their fracture contact
   // (PoseValidation::contact_fraction: the share of the fragment's fracture
   // samples touching the placed pieces) when one touches more by at least
@@ -175,6 +180,16 @@ HypothesisOutcome TestHypothesis(const RigidTransform& coarse, const OrientedPoi
                                  const IcpTarget& target, const std::vector<uint8_t>* occupied,
                                  const StagedTestOptions& options);
 
+// A pose that passed the staged test (and the pose validation) during a
+// search, with the figures the choice reads: kept for diagnostics (what the
+// search saw, e.g. whether the truth was among the passing poses).
+struct PassingPose {
+  RigidTransform pose;
+  double error_mm = 0.0;          // final stage error
+  double mated_fraction = -1.0;   // HypothesisOutcome::mated_fraction
+  double contact_fraction = 0.0;  // PoseValidation::contact_fraction
+};
+
 struct HypothesisSearch {
   bool placed = false;
   int winner = -1;   // index into the hypotheses
@@ -200,6 +215,9 @@ struct HypothesisSearch {
   // mated fraction (ambiguity_contact_margin, ambiguity_mating_margin), for
   // the report; empty when none.
   std::string dismissed_rival_note;
+  // Every passing pose the search met (the winner's batch, the far
+  // hypotheses after it and the probes), in the order met.
+  std::vector<PassingPose> passing;
 };
 
 // The symmetry probe of `pose` (see StagedTestOptions::symmetry_probe).

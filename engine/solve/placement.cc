@@ -20,6 +20,7 @@ void TakeSearch(const HypothesisSearch& search, PlacementResult& out) {
   out.ambiguous = search.ambiguous;
   out.rival_pose = search.rival_pose;
   out.dismissed_rival_note = search.dismissed_rival_note;
+  out.passing = search.passing;
   if (search.placed) {
     out.winner = search.winner;
     out.pose = search.outcome.pose;

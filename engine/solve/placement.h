@@ -34,6 +34,8 @@ struct PlacementResult {
   RigidTransform rival_pose;  // when ambiguous: the rival's pose (`outcome.pose` is the refused winner's)
   std::string
       dismissed_rival_note;  // a far passing pose set aside by its fracture contact (HypothesisSearch)
+  std::vector<PassingPose>
+      passing;  // every passing pose the descriptor search met (HypothesisSearch::passing)
   double lambda = 0.0;
   int initial_correspondences = 0;    // |L_initial|
   int candidate_correspondences = 0;  // |L_candidate|

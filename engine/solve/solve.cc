@@ -565,6 +565,7 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
   po.staged.ambiguity_distance_mm = options.ambiguity_distance_gamma * g;
   po.staged.ambiguity_error_ratio = options.ambiguity_error_ratio;
   po.staged.ambiguity_extra_batches = options.ambiguity_extra_batches;
+  po.staged.test_every_far_pose = options.test_every_far_pose;
   po.staged.ambiguity_contact_margin = options.ambiguity_contact_margin;
   po.staged.ambiguity_contact_ratio = options.ambiguity_contact_ratio;
   po.staged.ambiguity_mating_margin = options.ambiguity_mating_margin;
@@ -753,6 +754,8 @@ Result<SolveResult> Solve(const SolveInput& input, const SolveOptions& options, 
         NoteValidation(ValidatePose(pr.pose, validation, f.model.samples, full_target, po.staged.validation_options), r);
       }
       if (!pr.dismissed_rival_note.empty()) r.validation_note += "; " + pr.dismissed_rival_note;
+      r.passing_poses = pr.passing;
+      for (PassingPose& q : r.passing_poses) q.pose = base_pose.Inverse() * q.pose;
       // A manual initial pose that wins is a person's choice, not a third pose.
       std::string settled_note;
       const std::string refused =

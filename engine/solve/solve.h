@@ -102,6 +102,10 @@ struct SolveOptions {
   // Batches after the winner's searched for a rival; negative = all the
   // remaining hypotheses (StagedTestOptions::ambiguity_extra_batches).
   int ambiguity_extra_batches = -1;
+  // Diagnostics (StagedTestOptions::test_every_far_pose): every far
+  // hypothesis is tested even after an ambiguous batch, so that
+  // FragmentSolveResult::passing_poses lists them all. Same result, more time.
+  bool test_every_far_pose = false;
   // Two such poses are told apart by fracture contact when one touches the
   // placed pieces' fracture surfaces more by this margin and this factor
   // (StagedTestOptions::ambiguity_contact_margin). 0 disables. Off: at 0.1
@@ -257,6 +261,11 @@ struct FragmentSolveResult {
   // it was torn between, the refused winner first; a person can give one as
   // its initial or fixed pose. Empty otherwise.
   std::vector<RigidTransform> candidate_transforms;
+  // Diagnostics, not written to solve.json: every pose that passed the staged
+  // test in this fragment's last descriptor search (PassingPose; `pose` here
+  // fractured → reduced, like `transform`), e.g. for bench_solve to tell
+  // whether the truth was among them.
+  std::vector<PassingPose> passing_poses;
   bool fixed = false;         // placed at a manual fixed pose
   bool from_initial_pose = false;  // the manual initial pose passed the staged test
   int placement_rank = -1;    // 0 = placed first after the base

@@ -233,24 +233,41 @@ TEST(PoseValidation, SymmetryProbeRefusesASpunWinnerNothingElseCanTellApart) {
   EXPECT_NE(s.why.find("spun 180"), std::string::npos) << s.why;
 }
 
+// The ambiguity check alone (validation without neighbours, no symmetry
+// probe, batches of 16), and 40 hypotheses 300 mm away that all fail: a
+// search's list with its rivals far down it (decisions 0057, 0084).
+struct RivalSearch {
+  std::unique_ptr<Setup> u = MakeSetup();
+  PoseValidationInput alone;
+  StagedTestOptions checked;
+  RivalSearch() : alone(u->validation), checked(u->staged) {
+    alone.neighbours.clear();
+    checked.validation = &alone;
+    checked.ambiguity_distance_mm = 3 * u->gamma;
+    checked.symmetry_probe = false;
+    checked.batch_size = 16;
+  }
+  RivalSearch(const RivalSearch&) = delete;
+  RivalSearch& operator=(const RivalSearch&) = delete;
+};
+
+void AddFailingHypotheses(std::vector<RigidTransform>& poses) {
+  for (int i = 0; i < 40; ++i) {
+    poses.push_back(
+        RigidTransform::FromAxisAngle(Eigen::Vector3d::UnitZ(), 0.1 * i, Eigen::Vector3d(300, 0, 0)));
+  }
+}
+
 TEST(PoseValidation, ARivalRankedFarDownTheListStillRefusesTheWinner) {
   // The spun pose wins the first batch; the true pose, as good a fit, comes
   // after 40 hypotheses that fail (decision 0057: on a phantom case the rival
   // was past the 80th). One extra batch does not reach it and the spun pose
   // is placed wrong; searching every hypothesis refuses it as ambiguous.
-  const auto u = MakeSetup();
-  PoseValidationInput alone = u->validation;
-  alone.neighbours.clear();
-  StagedTestOptions checked = u->staged;
-  checked.validation = &alone;
-  checked.ambiguity_distance_mm = 3 * u->gamma;
-  checked.symmetry_probe = false;
-  checked.batch_size = 16;
+  RivalSearch r;
+  const auto& u = r.u;
+  StagedTestOptions& checked = r.checked;
   std::vector<RigidTransform> poses = {SpunAboutMeanNormal(u->outer_samples, RigidTransform::Identity())};
-  for (int i = 0; i < 40; ++i) {
-    poses.push_back(
-        RigidTransform::FromAxisAngle(Eigen::Vector3d::UnitZ(), 0.1 * i, Eigen::Vector3d(300, 0, 0)));
-  }
+  AddFailingHypotheses(poses);
   poses.push_back(RigidTransform::Identity());
   checked.ambiguity_extra_batches = 1;
   const HypothesisSearch near = TestHypothesesInOrder(poses, u->outer_samples, u->target, nullptr, checked);
@@ -261,6 +278,36 @@ TEST(PoseValidation, ARivalRankedFarDownTheListStillRefusesTheWinner) {
   EXPECT_FALSE(all.placed);
   EXPECT_TRUE(all.ambiguous) << all.why;
   EXPECT_LT(MeanPoseDistance(u->outer_samples, all.rival_pose, RigidTransform::Identity()), u->gamma);
+}
+
+TEST(PoseValidation, AnAmbiguousSearchRecordsItsPassingPosesAndTestsTheRestOnlyWhenAsked) {
+  // The spun and the true pose both pass in the first batch: ambiguous. A
+  // copy of each comes after 40 failing hypotheses; one of them is far from
+  // the winner. The search lists what passed (HypothesisSearch::passing);
+  // the far copy is tested, and listed, only with test_every_far_pose, and
+  // the verdict does not change (decision 0084).
+  RivalSearch r;
+  const auto& u = r.u;
+  StagedTestOptions& checked = r.checked;
+  checked.ambiguity_error_ratio = 2.0;  // the spun pose fits a little worse: still a rival
+  const RigidTransform spun = SpunAboutMeanNormal(u->outer_samples, RigidTransform::Identity());
+  std::vector<RigidTransform> poses = {spun, RigidTransform::Identity()};
+  AddFailingHypotheses(poses);
+  poses.push_back(spun);
+  poses.push_back(RigidTransform::Identity());
+  const HypothesisSearch usual = TestHypothesesInOrder(poses, u->outer_samples, u->target, nullptr, checked);
+  EXPECT_TRUE(usual.ambiguous) << usual.why;
+  ASSERT_EQ(usual.passing.size(), 2u);
+  EXPECT_GT(MeanPoseDistance(u->outer_samples, usual.passing[0].pose, RigidTransform::Identity()), u->gamma);
+  EXPECT_LT(MeanPoseDistance(u->outer_samples, usual.passing[1].pose, RigidTransform::Identity()), u->gamma);
+  for (const PassingPose& q : usual.passing) EXPECT_GE(q.error_mm, 0.0);
+  checked.test_every_far_pose = true;
+  const HypothesisSearch every = TestHypothesesInOrder(poses, u->outer_samples, u->target, nullptr, checked);
+  EXPECT_TRUE(every.ambiguous);
+  EXPECT_EQ(every.why, usual.why);
+  ASSERT_EQ(every.passing.size(), 3u);
+  EXPECT_GE(MeanPoseDistance(u->outer_samples, every.passing[2].pose, every.outcome.pose),
+            checked.ambiguity_distance_mm);
 }
 
 TEST(PoseValidation, WeakestSlideIsLargeOnACylinderAndSmallOnABumpyBone) {
