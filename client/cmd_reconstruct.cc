@@ -2,14 +2,17 @@
 // writing the result directory of ARCHITECTURE §4.
 #include <unistd.h>
 
+#include <charconv>
 #include <chrono>
-#include <fstream>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -32,6 +35,7 @@ struct ReconstructArgs {
   bool reuse_artifacts = false;
   bool no_curvature_acceleration = false;
   std::string initial_poses;  // JSON file, fracrecon.poses/v1
+  std::vector<std::string> candidates;  // "F3=2": candidate pose 2 of F3 from --out's solve.json
   double sensitivity = segment::SegmentOptions{}.sensitivity;
   double surface_edge_voxels = surface::LabelSurfaceOptions{}.target_edge_voxels;
 };
@@ -125,6 +129,34 @@ Result<std::map<std::string, pipeline::ReconstructOptions::InitialPose>> ReadIni
   return poses;
 }
 
+// --candidate ID=N, each: candidate pose N that the run already in `out_dir`
+// kept for the ambiguous fragment ID, added to `poses` as its initial pose
+// (tried before the search, not fixed). Read before the run overwrites
+// solve.json. A fragment given a pose twice is refused.
+Status AddCandidatePoses(const std::vector<std::string>& specs, const std::string& out_dir,
+                         std::map<std::string, pipeline::ReconstructOptions::InitialPose>& poses) {
+  for (const std::string& spec : specs) {
+    const size_t eq = spec.find('=');
+    const std::string id = spec.substr(0, eq);
+    const char* end = spec.data() + spec.size();
+    int number = 0;
+    const bool parsed =
+        eq != std::string::npos && !id.empty() &&
+        std::from_chars(spec.data() + eq + 1, end, number) == std::from_chars_result{end, std::errc()};
+    if (!parsed) {
+      return Error{.code = ErrorCode::kInvalidArgument,
+                   .message = "'" + spec + "' is not ID=N (a fragment id and a candidate number, e.g. F3=2)"};
+    }
+    FRACRECON_ASSIGN_OR_RETURN(const RigidTransform pose, pipeline::CandidatePose(out_dir, id, number));
+    if (!poses.emplace(id, pipeline::ReconstructOptions::InitialPose{.pose = pose, .fix_pose = false})
+             .second) {
+      return Error{.code = ErrorCode::kInvalidArgument,
+                   .message = id + " is given a pose twice (--initial-poses or --candidate)"};
+    }
+  }
+  return {};
+}
+
 // Solve and analysis again on the segment and classify artifacts an earlier
 // run left in `out_dir` (to try other solver settings without segmenting
 // again). The series are still read: a missing or changed input fails here.
@@ -163,6 +195,10 @@ int RunReconstruct(const ReconstructArgs& args) {
       return 2;
     }
     options.initial_poses = std::move(poses).value();
+  }
+  if (const Status s = AddCandidatePoses(args.candidates, args.out, options.initial_poses); !s.ok()) {
+    std::cerr << "fracrecon reconstruct: --candidate " << s.error().ToString() << "\n";
+    return 2;
   }
   if (args.no_curvature_acceleration) {
     // The paper's baseline: one curvature bin (uniform sampling) and every
@@ -205,6 +241,11 @@ void AddReconstructCommand(CLI::App& app, CommandContext& context) {
   cmd->add_option("--initial-poses", args->initial_poses,
                   "JSON file of manual poses per fragment (schema fracrecon.poses/v1: id, 4x4 transform fractured "
                   "-> reduced, fixed): tried before the search, or kept as is when fixed");
+  cmd->add_option(
+      "--candidate", args->candidates,
+      "ID=N: candidate pose N (1-based, as solve.json and the report list them) that the run already "
+      "in --out kept for the ambiguous fragment ID, tried as its initial pose; repeatable. With "
+      "--reuse-artifacts only solve and analysis run again");
   cmd->add_flag("--no-curvature-acceleration", args->no_curvature_acceleration,
                 "solver without the curvature-histogram biased sampling and pair gate (for timing comparisons)");
   cmd->add_option("--sensitivity", args->sensitivity, "segmentation: how readily uncertain voxels join bone, (0, 1]")

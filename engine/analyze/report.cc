@@ -157,7 +157,16 @@ ReportInput MakeReportInput(const AnalyzeInput& input, const io::ReconstructionR
           f.id + " (" + std::string(io::ToString(f.bone)) +
           ") is outside the tibial puzzle: reported unplaced with the identity, shown for context");
     } else if (f.solve->status == solve::FragmentStatus::kUnplaced) {
-      r.warnings.push_back(f.id + " could not be placed: " + why);
+      std::string warning = f.id + " could not be placed: " + why;
+      // The poses it was torn between are kept (decision 0076): a person who
+      // can tell which is right gives it as the fragment's initial pose.
+      if (const size_t n = f.solve->candidate_transforms.size(); n > 0) {
+        r.candidate_poses[f.id] = f.solve->candidate_transforms;
+        warning += ". Its " + std::to_string(n) +
+                   " candidate poses are kept in solve.json (candidate_transforms, numbered 1.." +
+                   std::to_string(n) + ") and drawn below; one can be given as its initial pose";
+      }
+      r.warnings.push_back(std::move(warning));
     }
     if (f.face_class.empty() && f.bone == io::FragmentBone::kTibia) {
       r.warnings.push_back(f.id +

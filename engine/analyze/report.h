@@ -35,6 +35,10 @@ struct ReportInput {
   std::string title = "fracrecon reconstruction";
   std::vector<std::string> warnings;                // shown at the top, one item each
   std::map<std::string, std::string> why_unplaced;  // by fragment id
+  // The poses (fractured -> reduced) an unplaced fragment was torn between
+  // (FragmentSolveResult::candidate_transforms), by fragment id: each is
+  // drawn among the placed pieces, so a person can tell which is right.
+  std::map<std::string, std::vector<RigidTransform>> candidate_poses;
   std::optional<double> template_residual_mm;  // template registration residual (mean, base outer surface)
   std::optional<bool> template_passed;         // whether the template passed its staged test
   int image_size_px = 320;                     // each picture is square; 64..2048

@@ -8,6 +8,7 @@ namespace fracrecon::analyze {
 namespace {
 
 constexpr Rgb kBackground = {255, 255, 255};
+constexpr Rgb kPlacedPale = {215, 215, 215};  // pieces in place, behind a candidate pose
 
 struct Item {
   const io::ResultFragment* fragment = nullptr;
@@ -108,6 +109,22 @@ Result<Pictures> RenderPictures(const ReportInput& input) {
   std::vector<Mesh> reduced(items.size());
   for (size_t i = 0; i < items.size(); ++i)
     reduced[i] = Transformed(*items[i].mesh->mesh, items[i].fragment->transform);
+  // An ambiguous fragment's candidate poses (ReportInput::candidate_poses).
+  struct Candidate {
+    size_t item = 0;
+    int number = 0, of = 0;  // 1-based, as solve.json lists them
+    Mesh mesh;
+  };
+  std::vector<Candidate> candidates;
+  for (size_t i = 0; i < items.size(); ++i) {
+    const auto c = input.candidate_poses.find(items[i].fragment->id);
+    if (!items[i].tibial || c == input.candidate_poses.end()) continue;
+    const int of = static_cast<int>(c->second.size());
+    for (int k = 0; k < of; ++k) {
+      candidates.push_back(
+          {i, k + 1, of, Transformed(*items[i].mesh->mesh, c->second[static_cast<size_t>(k)])});
+    }
+  }
 
   // Frame: the tibial fragments in both positions (other bones may be cut off).
   const double inf = std::numeric_limits<double>::infinity();
@@ -127,6 +144,7 @@ Result<Pictures> RenderPictures(const ReportInput& input) {
     tibia_sum += items[i].fragment->centroid_mm;
     ++tibia_n;
   }
+  for (const Candidate& c : candidates) Grow(c.mesh, lo, hi);
   if (!(lo.array() <= hi.array()).all()) {  // no tibial surface: frame everything
     for (const Item& it : items) Grow(*it.mesh->mesh, lo, hi);
   }
@@ -200,6 +218,29 @@ Result<Pictures> RenderPictures(const ReportInput& input) {
     PictureRow t = render(Position::kFractured, Colouring::kTemplate);
     t.caption = "Template: the mirrored intact tibia registered into the fractured frame (same framing)";
     out.rows.push_back(std::move(t));
+  }
+  // One row per candidate pose: the pieces in place (base and placed, pale)
+  // and the refused fragment at that pose in its own colour, so that a
+  // person can see which pose continues its neighbours.
+  for (const Candidate& c : candidates) {
+    PictureRow row;
+    for (const View& v : views) {
+      const Camera cam = FitCamera(lo, hi, v.toward_viewer, v.up, size, size);
+      const Eigen::Vector3d light = (cam.toward_viewer + 0.35 * cam.up + 0.25 * cam.right).normalized();
+      Canvas canvas(size, size, kBackground);
+      for (size_t i = 0; i < items.size(); ++i) {
+        if (!items[i].tibial || items[i].fragment->status == io::FragmentStatus::kUnplaced) continue;
+        canvas.Draw(reduced[i],
+                    std::vector<Rgb>(static_cast<size_t>(reduced[i].TriangleCount()), kPlacedPale), cam,
+                    light);
+      }
+      canvas.Draw(c.mesh, std::vector<Rgb>(static_cast<size_t>(c.mesh.TriangleCount()), items[c.item].colour),
+                  cam, light);
+      row.images.push_back(canvas.image());
+    }
+    row.caption = items[c.item].fragment->id + ", candidate pose " + std::to_string(c.number) + " of " +
+                  std::to_string(c.of) + " (unplaced: ambiguous), among the pieces in place (pale)";
+    out.rows.push_back(std::move(row));
   }
   return out;
 }

@@ -38,7 +38,9 @@ struct Pictures {
 // One camera per view for all rows, fitted to the tibial fragments in both
 // positions, so pictures in a column compare directly. Fibula and talus are
 // drawn (in a neutral colour) only in the fragment rows of the anterior and
-// side views.
+// side views. Then one row per candidate pose of an ambiguous fragment
+// (ReportInput::candidate_poses): the pieces in place, pale, and the
+// fragment at that pose in its colour; the frame includes those poses.
 Result<Pictures> RenderPictures(const ReportInput& input);
 
 }  // namespace fracrecon::analyze

@@ -707,6 +707,31 @@ Status LoadSolveArtifacts(const fs::path& dir, const ReconstructOptions& options
   return {};
 }
 
+Result<RigidTransform> CandidatePose(const fs::path& dir, const std::string& fragment_id, int number) {
+  const std::string where = (dir / "solve.json").string();
+  FRACRECON_ASSIGN_OR_RETURN(json doc, ReadJson(dir / "solve.json"));
+  if (doc.value("schema", "") != "fracrecon.solve/v1" || !doc.contains("fragments") ||
+      !doc["fragments"].is_array()) {
+    return MakeError(ErrorCode::kFormat, where + ": not a fracrecon.solve/v1 document");
+  }
+  for (const json& j : doc["fragments"]) {
+    if (!j.is_object() || j.value("id", "") != fragment_id) continue;
+    FRACRECON_ASSIGN_OR_RETURN(const solve::FragmentSolveResult f,
+                               SolveFragmentFromJson(j, where + ": fragment"));
+    const auto& candidates = f.candidate_transforms;
+    if (number < 1 || number > static_cast<int>(candidates.size())) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       where + ": " + fragment_id + " kept " + std::to_string(candidates.size()) +
+                           " candidate pose(s)" +
+                           (candidates.empty() ? " (only a fragment refused as ambiguous keeps any)"
+                                               : "; candidate " + std::to_string(number) + " asked, 1.." +
+                                                     std::to_string(candidates.size()) + " expected"));
+    }
+    return candidates[static_cast<size_t>(number - 1)];
+  }
+  return MakeError(ErrorCode::kNotFound, where + ": no fragment " + fragment_id);
+}
+
 Status LoadAnalyzeArtifacts(const fs::path& dir, CaseState& state) {
   FRACRECON_ASSIGN_OR_RETURN(io::ReconstructionResult previous,
                              io::ReadResult(dir / "result.json", {.check_files = false}));

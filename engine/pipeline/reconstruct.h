@@ -127,6 +127,14 @@ Status LoadClassifyArtifacts(const std::filesystem::path& out_dir, CaseState& st
 // kNotFound when absent; kFormat / kInconsistent when solve.json does not
 // match the fragments.
 Status LoadSolveArtifacts(const std::filesystem::path& dir, const ReconstructOptions& options, CaseState& state);
+// Candidate pose `number` (1-based, in the order listed: the refused winner
+// first) that an earlier run in `dir` kept for a fragment it refused as
+// ambiguous (solve.json candidate_transforms, decision 0076), fractured ->
+// reduced: a person's pick, to give as that fragment's initial pose.
+// kNotFound without solve.json or the fragment; kInvalidArgument when the
+// fragment kept fewer candidates; kFormat for a malformed solve.json.
+Result<RigidTransform> CandidatePose(const std::filesystem::path& dir, const std::string& fragment_id,
+                                     int number);
 // The series' summary (state.result_inputs) and the stage timings up to solve
 // from an earlier result.json in `dir`. kNotFound when absent.
 Status LoadAnalyzeArtifacts(const std::filesystem::path& dir, CaseState& state);

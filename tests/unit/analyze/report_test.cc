@@ -58,6 +58,36 @@ struct Fixture {
   }
 };
 
+TEST(Report, AnAmbiguousFragmentsWarningSaysItsCandidatePosesAreKept) {
+  Fixture fx;
+  const std::string plain = *FormatReportHtml(fx.report);
+  EXPECT_NE(plain.find("F3 could not be placed"), std::string::npos);
+  EXPECT_EQ(plain.find("candidate poses"), std::string::npos);
+  const size_t rows_without = RenderPictures(fx.report)->rows.size();
+  for (auto& f : fx.c->solve.fragments) {
+    if (f.id == "F3") {
+      f.candidate_transforms = {
+          RigidTransform::Identity(),
+          RigidTransform::FromAxisAngle(Eigen::Vector3d::UnitZ(), 0.0, Eigen::Vector3d(0, 0, 8))};
+    }
+  }
+  ReportInput report = MakeReportInput(fx.c->input, fx.result, "Synthetic <case>");
+  report.image_size_px = 96;
+  const std::string h = *FormatReportHtml(report);
+  EXPECT_NE(h.find("Its 2 candidate poses are kept in solve.json (candidate_transforms, numbered 1..2)"),
+            std::string::npos);
+  // One picture row per candidate, each drawing F3 where that pose puts it.
+  EXPECT_NE(h.find("F3, candidate pose 1 of 2"), std::string::npos);
+  EXPECT_NE(h.find("F3, candidate pose 2 of 2"), std::string::npos);
+  const auto pictures = RenderPictures(report);
+  ASSERT_TRUE(pictures.ok());
+  ASSERT_EQ(pictures->rows.size(), rows_without + 2);
+  const PictureRow& first = pictures->rows[rows_without];
+  const PictureRow& second = pictures->rows[rows_without + 1];
+  EXPECT_GT(NonWhite(first.images[0]), 0);
+  EXPECT_NE(first.images[0].rgb, second.images[0].rgb) << "the second pose lifts F3 by 8 mm";
+}
+
 TEST(Report, HasTheSummaryTableRowsAndWarnings) {
   Fixture fx;
   auto html = FormatReportHtml(fx.report);
