@@ -82,7 +82,15 @@ void PrintSummary(const io::ReconstructionResult& r, const pipeline::CaseState& 
   }
   if (state.solution) {
     for (const auto& f : state.solution->fragments) {
-      if (f.status == solve::FragmentStatus::kUnplaced) std::printf("%s not placed: %s\n", f.id.c_str(), f.why_unplaced.c_str());
+      if (f.status != solve::FragmentStatus::kUnplaced) continue;
+      std::printf("%s not placed: %s\n", f.id.c_str(), f.why_unplaced.c_str());
+      if (const size_t n = f.candidate_transforms.size(); n > 0) {
+        std::printf(
+            "  %zu candidate poses kept (drawn in the report): --reuse-artifacts --candidate %s=N, N in "
+            "1..%zu, "
+            "tries one\n",
+            n, f.id.c_str(), n);
+      }
     }
   }
   std::printf("fragments %lld, total fracture area %.0f mm2, global alignment error %.3f mm, %.1f s\n",
