@@ -13,7 +13,8 @@
 // Second mode, the solver alone on a reconstructed phantom case's segmented
 // and classified surfaces (no segmentation re-run):
 //   bench_solve --resolve CASE_DIR RESULT_DIR OUT_DIR [--no-validation] [--whole-base] [--fixed-thresholds]
-//               [--distal MM] [--threshold-scale K] [--refuse-ambiguous-template | --keep-ambiguous-template]
+//               [--distal MM] [--threshold-scale K] [--max-threshold-scale C]
+//               [--refuse-ambiguous-template | --keep-ambiguous-template]
 //               [--template-ambiguity-ratio R] [--template-max-rotation DEG] [--fragment-ambiguity-ratio R]
 //               [--no-fibula] [--no-assembly-check] [--oracle] [--true-template] [--no-global]
 //               [--overlap-weight W] [--overlap-tolerance G] [--ambiguity-batches N] [--seed S]
@@ -84,6 +85,7 @@ struct ModeFlags {
   bool keep_bias = false;
   double distal_mm = -1.0;        // --distal MM (default: SolveOptions')
   double threshold_scale = -1.0;  // --threshold-scale K
+  double max_threshold_scale = -1.0;  // --max-threshold-scale C (SolveOptions::max_threshold_scale)
   std::optional<bool>
       refuse_ambiguous;  // --refuse-ambiguous-template / --keep-ambiguous-template (default: the solver's)
   double ambiguity_ratio = -1.0;  // --template-ambiguity-ratio R
@@ -116,6 +118,7 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   }
   if (flags.distal_mm >= 0) options.template_distal_length_mm = flags.distal_mm;
   if (flags.threshold_scale >= 0) options.residual_threshold_scale = flags.threshold_scale;
+  if (flags.max_threshold_scale >= 1) options.max_threshold_scale = flags.max_threshold_scale;
   if (flags.whole_base) options.template_distal_length_mm = 0.0;
   if (flags.fixed_thresholds) options.residual_threshold_scale = 0.0;
   if (flags.refuse_ambiguous) options.refuse_on_ambiguous_template = *flags.refuse_ambiguous;
@@ -610,6 +613,8 @@ int main(int argc, char** argv) {
         flags.distal_mm = std::atof(argv[++i]);
       else if (a == "--threshold-scale" && i + 1 < argc)
         flags.threshold_scale = std::atof(argv[++i]);
+      else if (a == "--max-threshold-scale" && i + 1 < argc)
+        flags.max_threshold_scale = std::atof(argv[++i]);
       else if (a == "--refuse-ambiguous-template")
         flags.refuse_ambiguous = true;
       else if (a == "--keep-ambiguous-template")
