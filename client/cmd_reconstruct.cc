@@ -86,9 +86,8 @@ void PrintSummary(const io::ReconstructionResult& r, const pipeline::CaseState& 
       std::printf("%s not placed: %s\n", f.id.c_str(), f.why_unplaced.c_str());
       if (const size_t n = f.candidate_transforms.size(); n > 0) {
         std::printf(
-            "  %zu candidate poses kept (drawn in the report): --reuse-artifacts --candidate %s=N, N in "
-            "1..%zu, "
-            "tries one\n",
+            "  %zu candidate poses kept (drawn in the report); to try one: "
+            "--reuse-artifacts --candidate %s=N, N in 1..%zu\n",
             n, f.id.c_str(), n);
       }
     }

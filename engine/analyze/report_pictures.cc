@@ -31,6 +31,11 @@ void Grow(const Mesh& mesh, Eigen::Vector3d& lo, Eigen::Vector3d& hi) {
   hi = hi.cwiseMax(b);
 }
 
+// The key light of every picture: from the viewer, a little above and to the right.
+Eigen::Vector3d LightFor(const Camera& cam) {
+  return (cam.toward_viewer + 0.35 * cam.up + 0.25 * cam.right).normalized();
+}
+
 std::vector<Rgb> ClassColours(const ReportMesh& m) {
   std::vector<Rgb> c(static_cast<size_t>(m.mesh->TriangleCount()), kUnclassifiedColour);
   for (size_t f = 0; f < m.face_class.size() && f < c.size(); ++f) c[f] = ClassColour(m.face_class[f]);
@@ -173,7 +178,7 @@ Result<Pictures> RenderPictures(const ReportInput& input) {
     PictureRow row;
     for (const View& v : views) {
       const Camera cam = FitCamera(lo, hi, v.toward_viewer, v.up, size, size);
-      const Eigen::Vector3d light = (cam.toward_viewer + 0.35 * cam.up + 0.25 * cam.right).normalized();
+      const Eigen::Vector3d light = LightFor(cam);
       Canvas canvas(size, size, kBackground);
       if (colouring == Colouring::kTemplate) {
         if (input.template_mesh != nullptr) {
@@ -226,7 +231,7 @@ Result<Pictures> RenderPictures(const ReportInput& input) {
     PictureRow row;
     for (const View& v : views) {
       const Camera cam = FitCamera(lo, hi, v.toward_viewer, v.up, size, size);
-      const Eigen::Vector3d light = (cam.toward_viewer + 0.35 * cam.up + 0.25 * cam.right).normalized();
+      const Eigen::Vector3d light = LightFor(cam);
       Canvas canvas(size, size, kBackground);
       for (size_t i = 0; i < items.size(); ++i) {
         if (!items[i].tibial || items[i].fragment->status == io::FragmentStatus::kUnplaced) continue;
