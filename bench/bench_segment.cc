@@ -163,9 +163,11 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
     totals.step_s[name] += s;
   }
   std::printf(
-      "  steps:%s; total %.2f s, peak RSS %.0f MiB; seeds %d merges %d neck cuts %d gap voxels %lld\n",
+      "  steps:%s; total %.2f s, peak RSS %.0f MiB; seeds %d merges %d neck cuts %d shaft cuts %d gap voxels "
+      "%lld\n",
       steps.c_str(), total, PeakRssMiB(), result->segmentation.seeds, result->segmentation.merges,
-      result->segmentation.neck_cuts, static_cast<long long>(result->segmentation.gap_voxels));
+      result->segmentation.neck_cuts, result->segmentation.shaft_cuts,
+      static_cast<long long>(result->segmentation.gap_voxels));
 
   // Voxel overlaps between truth and predicted labels.
   const LabelVolume& truth = c->fractured_labels;
@@ -293,10 +295,10 @@ int RunOne(const std::string& ct_path, const std::string& truth_path, double min
   const auto& lv = result->segmentation.levels;
   std::printf(
       "  total %.2f s, peak RSS %.0f MiB; levels soft %.0f bone %.0f cortical %.0f HU; seeds %d merges %d "
-      "neck cuts %d; regions %zu\n",
+      "neck cuts %d shaft cuts %d; regions %zu\n",
       total, PeakRssMiB(), lv.soft_tissue_hu, lv.bone_threshold_hu, lv.cortical_threshold_hu,
       result->segmentation.seeds, result->segmentation.merges, result->segmentation.neck_cuts,
-      result->regions.size());
+      result->segmentation.shaft_cuts, result->regions.size());
   if (!g_gap_diff.empty()) {
     // Where GapOptions::uneven_flanks changes the gaps (decision 0081): 1 =
     // a gap either way, 2 = a gap only with uneven flanks, 3 = only without.

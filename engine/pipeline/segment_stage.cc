@@ -110,6 +110,7 @@ Status WriteSegmentStage(const SegmentStageResult& result, const Volume& ct, con
       {"seeds", result.segmentation.seeds},
       {"merges", result.segmentation.merges},
       {"neck_cuts", result.segmentation.neck_cuts},
+      {"shaft_cuts", result.segmentation.shaft_cuts},
       {"dropped_specks", result.segmentation.dropped_specks},
       {"warnings", result.segmentation.warnings},
       {"fragments", regions},

@@ -602,17 +602,49 @@ Eigen::Vector3d WorldCentroid(const ImageGeometry& geometry, const RegionStats& 
   return geometry.IndexToWorld(s.index_sum / static_cast<double>(s.voxels));
 }
 
+// The grid's superior index axis and its index at the proximal end.
+struct ProximalEnd {
+  int axis = 0;
+  int index = 0;
+  bool superior_is_high = true;
+};
+
+ProximalEnd ProximalEndOf(const ImageGeometry& geometry) {
+  ProximalEnd end;
+  geometry.direction.row(2).cwiseAbs().maxCoeff(&end.axis);
+  end.superior_is_high = geometry.direction(2, end.axis) > 0;
+  end.index = end.superior_is_high ? geometry.size[end.axis] - 1 : 0;
+  return end;
+}
+
+// The pairs `apart` of `before`'s labels, as pairs of the labels `after`
+// cut them into (each label of `after` lies within one of `before`), added
+// to `pairs` (sorted, unique).
+void AddSplitPairs(const LabelVolume& before, const LabelVolume& after,
+                   const std::vector<std::pair<int, int>>& apart, std::vector<std::pair<int, int>>& pairs) {
+  if (apart.empty()) return;
+  std::map<int, int> from;  // label of `after` -> label of `before`
+  for (size_t i = 0; i < after.voxels.size(); ++i) {
+    if (after.voxels[i]) from.emplace(after.voxels[i], before.voxels[i]);
+  }
+  for (const auto& [p, a] : from) {
+    for (const auto& [q, b] : from) {
+      if (p < q && std::find(apart.begin(), apart.end(), std::make_pair(std::min(a, b), std::max(a, b))) !=
+                       apart.end())
+        pairs.emplace_back(p, q);
+    }
+  }
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+}
+
 // Sets stats[l].proximal_voxels. `by_size` as RegionsBySize gives it, not empty.
 BoneRoles IdentifyBones(const LabelVolume& labels, const std::vector<int>& by_size,
                         std::map<int, RegionStats>& stats, const SegmentOptions& options) {
   BoneRoles roles;
   const ImageGeometry& geometry = labels.geometry;
   const double voxel_mm3 = geometry.spacing_mm.prod();
-  // The superior index axis and its proximal end.
-  int axis = 0;
-  geometry.direction.row(2).cwiseAbs().maxCoeff(&axis);
-  const bool superior_is_high = geometry.direction(2, axis) > 0;
-  const int proximal_index = superior_is_high ? geometry.size[axis] - 1 : 0;
+  const auto [axis, proximal_index, superior_is_high] = ProximalEndOf(geometry);
   auto touches_proximal = [&](const RegionStats& s) {
     return superior_is_high ? s.hi[axis] >= proximal_index - 1 : s.lo[axis] <= proximal_index + 1;
   };
@@ -747,6 +779,7 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   std::optional<FloatVolume> depth;
   std::optional<Components> cores;        // box grid
   std::vector<uint8_t> cortical_in_core;  // per cortical seed: lies in a piece of bone that holds a core
+  std::vector<std::pair<int, int>> shaft_pairs;  // core labels cut apart between two shafts
   FloatVolume box_depth;                  // depth on the box grid
   const auto min_core_voxels = static_cast<int64_t>(std::ceil(options.min_core_mm3 / voxel_mm3));
   if (options.core_depth_mm > 0) {
@@ -777,6 +810,22 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
     depth.emplace(ct.geometry, 0.0f);
     Paste(box_depth, box, *depth);
     FRACRECON_ASSIGN_OR_RETURN(cores, ConnectedComponents(core, false, min_core_voxels));
+    if (options.shaft_split && options.label_bones) {
+      const ProximalEnd end = ProximalEndOf(ct.geometry);
+      const double pixel_mm2 = ct.geometry.spacing_mm.prod() / ct.geometry.spacing_mm[end.axis];
+      FRACRECON_ASSIGN_OR_RETURN(
+          ShaftSplit shafts,
+          SplitCoresAtShafts(
+              *cores, box_depth,
+              {.axis = end.axis,
+               .proximal_slice = end.index - box.lo[end.axis],
+               .min_section_voxels = std::max<int64_t>(
+                   1, static_cast<int64_t>(std::ceil(options.min_shaft_section_mm2 / pixel_mm2))),
+               .max_section_ratio = options.fibula_max_section_ratio}));
+      cores = std::move(shafts.cores);
+      shaft_pairs = std::move(shafts.apart);
+      result.shaft_cuts = static_cast<int>(shaft_pairs.size());
+    }
     // The cortical components lying in a piece of bone that holds no core
     // (thin bone) stay seeds beside the cores.
     FRACRECON_ASSIGN_OR_RETURN(Components pieces, ConnectedComponents(bone, false, 1));
@@ -875,12 +924,13 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   BoneRoles provisional;
   if (options.joint_neck_fraction > 0 || cut_any) provisional = provisional_bones(labels);
   finish_step("grow");
-  std::vector<std::pair<int, int>> necks;  // seed labels kept apart at a neck
+  std::vector<std::pair<int, int>> necks = shaft_pairs;  // seed labels kept apart at a neck or between shafts
   if (cut_any && AnkleScan(provisional, RegionMaxDepths(labels, *depth, label_count))) {
     // A pelvis has real necks between parts of one bone (FracSegNet mean
     // Dice 0.899 -> 0.835 with the cut everywhere): an ankle scan only.
     FRACRECON_RETURN_IF_ERROR(seed_and_grow(&split->cores, labels, label_count));
     necks = split->necks;
+    AddSplitPairs(cores->labels, split->cores.labels, shaft_pairs, necks);
     result.neck_cuts = static_cast<int>(necks.size());
     provisional = provisional_bones(labels);
     finish_step("regrow");

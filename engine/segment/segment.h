@@ -109,6 +109,14 @@ struct SegmentOptions {
   // The fibula's cross-section at the proximal end is at most this share of
   // the base's (adult fibula : tibia about 1 : 4 to 1 : 3). (0, 1].
   double fibula_max_section_ratio = 0.6;
+  // A core that shows, at the proximal end of the field of view, a section
+  // and a second one less than fibula_max_section_ratio of it (each at least
+  // min_shaft_section_mm2) holds the tibia and the fibula joined lower down:
+  // it is cut between them (core_necks.h SplitCoresAtShafts, decision 0085),
+  // and the two regions rejoin only as a cut at a neck does. Needs
+  // label_bones and core_depth_mm > 0.
+  bool shaft_split = true;
+  double min_shaft_section_mm2 = 4.0;
 };
 
 enum class Bone { kTibia, kFibula, kTalus, kOther };
@@ -133,6 +141,7 @@ struct SegmentResult {
   int seeds = 0;           // cortical seeds before merging
   int merges = 0;          // region merges performed
   int neck_cuts = 0;       // pairs of cores cut apart at a neck (SegmentOptions::core_neck_fraction)
+  int shaft_cuts = 0;      // pairs of cores cut apart between two shafts (SegmentOptions::shaft_split)
   int64_t gap_voxels = 0;  // fracture-gap voxels found (fracture_gaps.h)
   int dropped_specks = 0;
   std::vector<std::string> warnings;

@@ -301,6 +301,66 @@ TEST(Segment, MaskedBackgroundIsRecognised) {
   EXPECT_EQ(EdgeModelOf(r->levels).dense_cortex_hu, 0.0);
 }
 
+// A tibia (8 mm radius) and a fibula (4 mm) reaching the top of the field
+// of view, 3 mm apart, and joined at the ankle by a bar of bone 6.4 mm thick
+// with no gap in it: a syndesmosis pressed shut. Uniform bone (no cortex, so
+// no valley to find a gap in): the cores meet through the bar, about 3 mm deep
+// against the fibula's 4 mm. Truth labels: 1 tibia, 2 fibula (the bar is
+// neither).
+Scene ShaftsJoinedAtTheAnkle() {
+  ImageGeometry g;
+  g.size = {80, 60, 90};
+  g.spacing_mm = {0.5, 0.5, 0.6};
+  g.origin_mm = {-20, -15, -30};  // +z superior
+  Scene s{Volume(g, 0), LabelVolume(g, 0)};
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> noise(0.0, 20.0);
+  for (int k = 0; k < g.size.z(); ++k)
+    for (int j = 0; j < g.size.y(); ++j)
+      for (int i = 0; i < g.size.x(); ++i) {
+        const Eigen::Vector3d p = g.IndexToWorld(Eigen::Vector3d(i, j, k));
+        double hu = 40.0;
+        int label = 0;
+        const double rt = std::hypot(p.x() + 6, p.y()), rf = std::hypot(p.x() - 9, p.y());
+        if (p.z() > -24 && rt < 8) {
+          label = 1;
+          hu = 900.0;
+        } else if (p.z() > -24 && rf < 4) {
+          label = 2;
+          hu = 900.0;
+        } else if (p.z() > -22 && p.z() < -10 && p.x() > 0 && p.x() < 7 && std::abs(p.y()) < 3.2) {
+          hu = 900.0;
+        }
+        s.truth.at(i, j, k) = static_cast<uint16_t>(label);
+        s.ct.at(i, j, k) = static_cast<int16_t>(std::lround(hu + noise(rng)));
+      }
+  return s;
+}
+
+TEST(Segment, AFibulaJoinedToTheTibiaAtTheAnkleIsCutOffAtTheJoin) {
+  const Scene scene = ShaftsJoinedAtTheAnkle();
+  const auto r = Segment(scene.ct);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_EQ(r->shaft_cuts, 1);
+  int fibula = 0;
+  for (const auto& region : r->regions) {
+    if (region.bone == Bone::kFibula) fibula = region.label;
+  }
+  ASSERT_NE(fibula, 0) << r->regions.size() << " regions";
+  EXPECT_TRUE(r->regions[0].base);
+  EXPECT_GT(Dice(r->labels, r->regions[0].label, scene.truth, 1), 0.9);
+  EXPECT_GT(Dice(r->labels, fibula, scene.truth, 2), 0.9);
+
+  // Without the cut the fibula grows from the tibia's seed and stays in it.
+  SegmentOptions off;
+  off.shaft_split = false;
+  const auto joined = Segment(scene.ct, off);
+  ASSERT_TRUE(joined.ok());
+  EXPECT_EQ(joined->shaft_cuts, 0);
+  for (const auto& region : joined->regions) EXPECT_NE(region.bone, Bone::kFibula);
+  EXPECT_EQ(BestMatch(*joined, scene.truth, 1), BestMatch(*joined, scene.truth, 2));
+}
+
 TEST(Segment, RejectsScanWithoutBone) {
   ImageGeometry g;
   g.size = {20, 20, 20};
