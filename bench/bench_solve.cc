@@ -20,7 +20,7 @@
 //               [--overlap-weight W] [--overlap-tolerance G] [--ambiguity-batches N] [--seed S]
 //               [--ambiguity-contact-margin M] [--fracture-mating W] [--mating-distance G]
 //               [--mating-allowance G] [--ambiguity-mating-margin M] [--passing]
-//               [--matches-per-point N] [--max-hypotheses N] [--split-fraction F]
+//               [--matches-per-point N] [--max-hypotheses N] [--split-fraction F] [--min-gamma MM]
 // copies RESULT_DIR (a `fracrecon reconstruct` output) to OUT_DIR, re-runs the
 // solve and analyze stages there from its artifacts, scores OUT_DIR against
 // CASE_DIR's truth and prints one line per true fragment and a summary line
@@ -86,6 +86,7 @@ struct ModeFlags {
   double distal_mm = -1.0;        // --distal MM (default: SolveOptions')
   double threshold_scale = -1.0;  // --threshold-scale K
   double max_threshold_scale = -1.0;  // --max-threshold-scale C (SolveOptions::max_threshold_scale)
+  double min_gamma = -1.0;            // --min-gamma MM (SolveOptions::min_gamma_mm)
   std::optional<bool>
       refuse_ambiguous;  // --refuse-ambiguous-template / --keep-ambiguous-template (default: the solver's)
   double ambiguity_ratio = -1.0;  // --template-ambiguity-ratio R
@@ -119,6 +120,7 @@ void ApplyFlags(const ModeFlags& flags, solve::SolveOptions& options) {
   if (flags.distal_mm >= 0) options.template_distal_length_mm = flags.distal_mm;
   if (flags.threshold_scale >= 0) options.residual_threshold_scale = flags.threshold_scale;
   if (flags.max_threshold_scale >= 1) options.max_threshold_scale = flags.max_threshold_scale;
+  if (flags.min_gamma >= 0) options.min_gamma_mm = flags.min_gamma;
   if (flags.whole_base) options.template_distal_length_mm = 0.0;
   if (flags.fixed_thresholds) options.residual_threshold_scale = 0.0;
   if (flags.refuse_ambiguous) options.refuse_on_ambiguous_template = *flags.refuse_ambiguous;
@@ -615,6 +617,8 @@ int main(int argc, char** argv) {
         flags.threshold_scale = std::atof(argv[++i]);
       else if (a == "--max-threshold-scale" && i + 1 < argc)
         flags.max_threshold_scale = std::atof(argv[++i]);
+      else if (a == "--min-gamma" && i + 1 < argc)
+        flags.min_gamma = std::atof(argv[++i]);
       else if (a == "--refuse-ambiguous-template")
         flags.refuse_ambiguous = true;
       else if (a == "--keep-ambiguous-template")

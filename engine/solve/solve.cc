@@ -162,6 +162,7 @@ Result<Prepared> Prepare(const SolveInput& input, const SolveOptions& options, b
   }
   p.gamma = MeanEdgeLength(p.mirrored);
   if (!(p.gamma > 0)) return MakeError(ErrorCode::kInvalidArgument, "solve: intact mesh has no edge length");
+  p.gamma = std::max(p.gamma, options.min_gamma_mm);
   timings.push_back({"mirror", Since(t0)});
 
   t0 = Clock::now();

@@ -58,7 +58,13 @@ struct SolveInput {
 };
 
 struct SolveOptions {
-  // Descriptors (γ = mean edge length of the intact mesh).
+  // Descriptors (γ = mean edge length of the intact mesh, but at least
+  // min_gamma_mm: every γ-scaled quantity then as on a coarser template;
+  // bench_solve --min-gamma. 0 = the mesh's own. On clinical-size phantoms,
+  // γ 0.65 mm, a floor of 1.33 mm (the small size's γ) placed 3 asymmetric
+  // pieces 2.3-4.1 mm off and 1 wrong, where the default places none: not
+  // used. [0, inf)
+  double min_gamma_mm = 0.0;
   double sampling_distance_gamma = 1.5;   // Δs (the paper: 1.5 γ)
   double spin_bin_size_gamma = 1.0;       // spin-image bin size
   int spin_image_width_bins = 10;         // W: W α bins by W β bins
