@@ -175,8 +175,10 @@ CreateJobInput FromProto(const v1::CreateJobRequest& request) {
 AdjustFragmentInput FromProto(const v1::AdjustFragmentRequest& request) {
   return {.job_id = request.job_id(),
           .fragment_id = request.fragment_id(),
-          .transform = std::vector<double>(request.transform().values().begin(), request.transform().values().end()),
-          .fix_pose = request.fix_pose()};
+          .transform =
+              std::vector<double>(request.transform().values().begin(), request.transform().values().end()),
+          .fix_pose = request.fix_pose(),
+          .candidate = request.candidate()};
 }
 
 JobParameters FromProto(const v1::JobParameters& parameters) {

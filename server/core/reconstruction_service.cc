@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <random>
 #include <sstream>
 
@@ -125,16 +126,28 @@ bool IsFragmentId(const std::string& id) {
   return std::all_of(id.begin() + 1, id.end(), [](char c) { return c >= '0' && c <= '9'; });
 }
 
-ApiResult<RigidTransform> ValidateAdjustment(const AdjustFragmentInput& input) {
+// The pose the input gives, or nullopt when it names a candidate pose
+// (read once the revision it comes from is known).
+ApiResult<std::optional<RigidTransform>> ValidateAdjustment(const AdjustFragmentInput& input) {
   if (input.fragment_id.empty()) return MakeApiError(ApiCode::kInvalidArgument, "fragment_id: required (e.g. F2)");
   if (!IsFragmentId(input.fragment_id)) {
     return MakeApiError(ApiCode::kInvalidArgument, "fragment_id: '" + input.fragment_id.substr(0, 32) +
                                                        "' is not a fragment id (F1, F2, ... as in result.json)");
   }
+  if (input.candidate < 0) {
+    return MakeApiError(ApiCode::kInvalidArgument, "candidate: " + std::to_string(input.candidate) +
+                                                       " is not a candidate number (1, 2, ...)");
+  }
+  if (input.candidate > 0) {
+    if (!input.transform.empty()) {
+      return MakeApiError(ApiCode::kInvalidArgument, "give either transform or candidate, not both");
+    }
+    return std::optional<RigidTransform>();
+  }
   if (input.transform.size() != 16) {
     return MakeApiError(ApiCode::kInvalidArgument,
                         "transform: a row-major 4x4 rigid matrix of 16 values is needed, got " +
-                            std::to_string(input.transform.size()) + " values");
+                            std::to_string(input.transform.size()) + " values (or give candidate: N)");
   }
   Eigen::Matrix4d m;
   for (int k = 0; k < 16; ++k) {
@@ -145,7 +158,7 @@ ApiResult<RigidTransform> ValidateAdjustment(const AdjustFragmentInput& input) {
   }
   auto pose = RigidTransform::FromMatrix4(m, 1e-6);
   if (!pose.ok()) return MakeApiError(ApiCode::kInvalidArgument, "transform: " + pose.error().message);
-  return std::move(pose).value();
+  return std::optional<RigidTransform>(std::move(pose).value());
 }
 
 // Engine messages name server paths; the caller sees them relative to the job.
@@ -552,7 +565,7 @@ ApiResult<JobResultInfo> ReconstructionService::AdjustFragmentUnaudited(const Ca
                                                                         const Progress& progress) {
   const std::string& job_id = input.job_id;
   FRACRECON_API_ASSIGN_OR_RETURN(JobRecord job, OwnedJob(caller, job_id));
-  FRACRECON_API_ASSIGN_OR_RETURN(RigidTransform pose, ValidateAdjustment(input));
+  FRACRECON_API_ASSIGN_OR_RETURN(const std::optional<RigidTransform> given, ValidateAdjustment(input));
   if (job.state != JobState::kSucceeded) {
     return MakeApiError(ApiCode::kFailedPrecondition, "job " + job_id + " is " + std::string(JobStateName(job.state)) +
                                                           "; a fragment can be adjusted once the job has succeeded");
@@ -579,6 +592,18 @@ ApiResult<JobResultInfo> ReconstructionService::AdjustFragmentUnaudited(const Ca
   std::error_code ec;
   const fs::path latest_dir = revisions / std::to_string(latest);
   const fs::path source = latest > 1 && fs::exists(latest_dir / "solve.json", ec) ? latest_dir : dir;
+  RigidTransform pose;
+  if (given) {
+    pose = *given;
+  } else {
+    auto picked = pipeline::CandidatePose(source, input.fragment_id, input.candidate);
+    if (!picked.ok()) {
+      ApiError error = WithoutPaths(FromEngine(picked.error()), dir);
+      error.message = "job " + job_id + ": candidate: " + error.message;
+      return error;
+    }
+    pose = std::move(picked).value();
+  }
 
   // The job's options as its steps used them (server/core/stages.cc): the
   // solver's defaults, the job's seed and mirroring.
@@ -615,15 +640,19 @@ ApiResult<JobResultInfo> ReconstructionService::AdjustFragmentUnaudited(const Ca
     if (progress.cancelled()) return MakeApiError(ApiCode::kCancelled, "adjustment cancelled by the client");
     FRACRECON_API_RETURN_IF_ERROR(
         engine(pipeline::RunAnalyzeStage(options, state, staging, progress.Sub(0.8, 1.0)), ""));
+    // The pose used: the one given, or the candidate's (then `candidate` says which).
+    const Eigen::Matrix4d used = pose.ToMatrix4();
     nlohmann::json transform = nlohmann::json::array();
     for (int r = 0; r < 4; ++r) {
       transform.push_back(nlohmann::json::array());
-      for (int c = 0; c < 4; ++c) transform.back().push_back(input.transform[static_cast<size_t>(4 * r + c)]);
+      for (int c = 0; c < 4; ++c) {
+        transform.back().push_back(given ? input.transform[static_cast<size_t>(4 * r + c)] : used(r, c));
+      }
     }
-    const nlohmann::json record{{"schema", "fracrecon.adjust/v1"}, {"revision", revision},
-                                {"based_on", latest},            {"fragment_id", input.fragment_id},
-                                {"transform", transform},        {"fix_pose", input.fix_pose},
-                                {"time_ms", NowMs()}};
+    const nlohmann::json record{
+        {"schema", "fracrecon.adjust/v1"},  {"revision", revision},   {"based_on", latest},
+        {"fragment_id", input.fragment_id}, {"transform", transform}, {"candidate", input.candidate},
+        {"fix_pose", input.fix_pose},       {"time_ms", NowMs()}};
     return WriteFileAtomically(staging / "adjust.json", record.dump(2) + "\n");
   }();
   if (!computed.ok()) {

@@ -85,7 +85,10 @@ struct AdjustFragmentInput {
   std::string job_id = {};
   std::string fragment_id = {};
   std::vector<double> transform = {};  // row-major 4x4, 16 values, rigid; fractured -> reduced
-  bool fix_pose = false;               // keep exactly at `transform`, else start global alignment from it
+  bool fix_pose = false;               // keep exactly at the pose, else start global alignment from it
+  // > 0: instead of `transform` (left empty), the fragment's candidate pose
+  // of that number in the latest revision's solve.json (decision 0076).
+  int candidate = 0;
 };
 
 // Every operation takes the authenticated caller: a job belongs to the caller

@@ -3,12 +3,14 @@
 // known offset, fixed, over gRPC (revision 2: exactly at that pose, revision 1
 // still readable, with its files under revisions/1/), then another fragment is
 // adjusted over REST as an initial pose (revision 3: the earlier fixed pose
-// stays). Bad inputs are refused with the status that names the problem, and
-// a refused adjustment adds no revision.
+// stays), then that fragment is put at one of its candidate poses by number
+// (revision 4). Bad inputs are refused with the status that names the
+// problem, and a refused adjustment adds no revision.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 
 #include <grpcpp/grpcpp.h>
@@ -357,6 +359,80 @@ TEST_F(ServerAdjustTest, AdjustedFragmentIsANewRevisionAtTheGivenPoseAndTheOldOn
     EXPECT_NE(p["detail"].get<std::string>().find("transform"), std::string::npos) << problem;
     const auto [missing, missing_text] = Http(http::verb::get, "/v1/jobs/" + id + "/result?revision=7", "");
     EXPECT_EQ(missing, 404) << missing_text;
+  }
+
+  // A candidate pose by number. The phantom's fragments were all placed or
+  // not, so `other` is given two candidate poses in the latest revision's
+  // solve.json, as a search refusing it as ambiguous would have kept them.
+  const Eigen::Matrix4d candidate_1 = FromProtoMatrix(FindFragment(third, other)->transform());
+  const Eigen::Matrix4d candidate_2 =
+      RigidTransform::FromAxisAngle(Eigen::Vector3d(0, 1, 0), 3.0 * M_PI / 180.0,
+                                    Eigen::Vector3d(-0.5, 0.4, 0.8))
+          .ToMatrix4() *
+      candidate_1;
+  {
+    const auto result_dir = artifacts_->ResultDirectory(id);
+    ASSERT_TRUE(result_dir.ok());
+    const fs::path solve_json = result_dir.value() / "revisions" / "3" / "solve.json";
+    json solve = json::parse(ReadFile(solve_json));
+    bool found = false;
+    for (json& f : solve["fragments"]) {
+      if (f["id"] != other) continue;
+      found = true;
+      f["candidate_transforms"] = json::array();
+      for (const Eigen::Matrix4d* m : {&candidate_1, &candidate_2}) {
+        json rows = json::array();
+        for (int r = 0; r < 4; ++r) rows.push_back({(*m)(r, 0), (*m)(r, 1), (*m)(r, 2), (*m)(r, 3)});
+        f["candidate_transforms"].push_back(rows);
+      }
+    }
+    ASSERT_TRUE(found);
+    std::ofstream(solve_json) << solve.dump(2);
+  }
+  const auto adjust_candidate = [&](const std::string& fragment, int candidate, bool with_transform,
+                                    v1::JobResult* out) {
+    v1::AdjustFragmentRequest request;
+    request.set_job_id(id);
+    request.set_fragment_id(fragment);
+    request.set_candidate(candidate);
+    if (with_transform) ToProtoMatrix(candidate_2, request.mutable_transform());
+    request.set_fix_pose(true);
+    return stub_->AdjustFragment(Context().get(), request, out);
+  };
+  {
+    v1::JobResult out;
+    grpc::Status s = adjust_candidate(other, 2, /*with_transform=*/true, &out);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+    EXPECT_NE(s.error_message().find("not both"), std::string::npos) << s.error_message();
+    s = adjust_candidate(other, 3, false, &out);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+    EXPECT_NE(s.error_message().find("1..2 expected"), std::string::npos) << s.error_message();
+    EXPECT_EQ(s.error_message().find(dir_->path().string()), std::string::npos) << s.error_message();
+    s = adjust_candidate(target, 1, false, &out);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+    EXPECT_NE(s.error_message().find("kept 0 candidate"), std::string::npos) << s.error_message();
+    const auto [code, problem] =
+        Http(http::verb::post, "/v1/jobs/" + id + "/fragments/" + other + ":adjust", R"({"candidate": -1})");
+    EXPECT_EQ(code, 400) << problem;
+    EXPECT_NE(json::parse(problem)["detail"].get<std::string>().find("candidate"), std::string::npos)
+        << problem;
+    v1::JobResult still;
+    ASSERT_TRUE(Result(id, 0, &still).ok());
+    EXPECT_EQ(still.latest_revision(), 3);
+  }
+  v1::JobResult fourth;
+  const grpc::Status picked = adjust_candidate(other, 2, false, &fourth);
+  ASSERT_TRUE(picked.ok()) << picked.error_message();
+  EXPECT_EQ(fourth.revision(), 4);
+  EXPECT_LT((FromProtoMatrix(FindFragment(fourth, other)->transform()) - candidate_2).cwiseAbs().maxCoeff(),
+            1e-9);
+  EXPECT_LT((FromProtoMatrix(FindFragment(fourth, target)->transform()) - given).cwiseAbs().maxCoeff(), 1e-9);
+  const json picked_record = json::parse(Download(id, "revisions/4/adjust.json"));
+  EXPECT_EQ(picked_record["candidate"], 2);
+  EXPECT_EQ(picked_record["based_on"], 3);
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c)
+      EXPECT_NEAR(picked_record["transform"][r][c].get<double>(), candidate_2(r, c), 1e-12);
   }
   std::cout << "[ measure ] pipeline " << pipeline_s << " s, one adjustment (gRPC) " << adjust_s << " s\n";
 }
