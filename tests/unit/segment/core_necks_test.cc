@@ -15,13 +15,16 @@ struct Fixture {
   Components cores;
 };
 
-ImageGeometry BallsGrid() {
+// A grid of 0.5 mm voxels, x from -20 mm, centred on the x axis.
+ImageGeometry HalfMillimetreGrid(int ny, int nz) {
   ImageGeometry g;
-  g.size = {80, 44, 44};
+  g.size = {80, ny, nz};
   g.spacing_mm = {0.5, 0.5, 0.5};
-  g.origin_mm = {-20, -11, -11};
+  g.origin_mm = {-20, -0.25 * ny, -0.25 * nz};
   return g;
 }
+
+ImageGeometry BallsGrid() { return HalfMillimetreGrid(44, 44); }
 
 Fixture MakeBone(const std::function<bool(double, double, double)>& inside,
                  const ImageGeometry& g = BallsGrid()) {
@@ -128,13 +131,7 @@ TEST(CoreNecks, RejectsAFractionOutOfRangeAndMismatchedGrids) {
 // pressed shut. With a 3 mm bridge the cores connect and the neck rule keeps
 // them joined (3 mm is over half the malleolus's 5.5 mm), but the bridge is
 // shallower than the fibular shaft.
-ImageGeometry AnkleGrid() {
-  ImageGeometry g;
-  g.size = {80, 64, 40};
-  g.spacing_mm = {0.5, 0.5, 0.5};
-  g.origin_mm = {-20, -16, -10};
-  return g;
-}
+ImageGeometry AnkleGrid() { return HalfMillimetreGrid(64, 40); }
 
 Fixture Ankle(double bridge) {
   return MakeBone(
