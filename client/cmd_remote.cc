@@ -1,4 +1,4 @@
-// fracrecon submit / status / watch / list / cancel / fetch: the remote
+// fracrecon submit / status / watch / list / cancel / fetch / adjust: the remote
 // commands, over fracrecond's gRPC API (client/remote_client.h). Progress goes
 // to stderr (rewritten in place on a terminal), results to stdout.
 #include <unistd.h>
@@ -336,6 +336,45 @@ int RunFetch(const JobArgs& args) {
   return PrintFetched(*fetched, args.out);
 }
 
+struct AdjustArgs {
+  RemoteOptions remote;
+  std::string job_id, fragment_id;
+  std::vector<double> transform;  // 16 values, row-major, fractured -> reduced
+  int candidate = 0;
+  bool fix = false;
+};
+
+// AdjustFragment: the fragment at a pose given as 16 numbers or as one of its
+// candidate poses, answered with the new revision (the server re-runs the
+// global alignment and the analysis, decision 0026).
+int RunAdjust(const AdjustArgs& args) {
+  auto client = RemoteClient::Connect(args.remote);
+  if (!client.ok()) return Fail("adjust", client.error());
+  RemoteClient& c = **client;
+  v1::AdjustFragmentRequest request;
+  request.set_job_id(args.job_id);
+  request.set_fragment_id(args.fragment_id);
+  for (double v : args.transform) request.mutable_transform()->add_values(v);
+  request.set_candidate(args.candidate);
+  request.set_fix_pose(args.fix);
+  v1::JobResult result;
+  const grpc::Status status =
+      c.stub().AdjustFragment(c.Context(std::chrono::seconds(600)).get(), request, &result);
+  if (!status.ok()) {
+    return Fail("adjust", c.Describe(status, "adjusting " + args.fragment_id + " of job " + args.job_id));
+  }
+  std::printf("job %s: revision %d made (%s %s)\n", args.job_id.c_str(), result.revision(),
+              args.fragment_id.c_str(), args.fix ? "fixed there" : "global alignment started there");
+  for (const v1::Fragment& f : result.result().fragments()) {
+    if (f.bone() != "tibia") continue;
+    std::printf("  %-5s %-9s alignment error %.2f mm\n", f.id().c_str(), f.status().c_str(),
+                f.alignment_error_mm());
+  }
+  std::printf("fetch it with: fracrecon fetch %s --out DIR --revision %d\n", args.job_id.c_str(),
+              result.revision());
+  return 0;
+}
+
 CLI::App* JobCommand(CLI::App& app, const char* name, const char* help, std::shared_ptr<JobArgs> args) {
   auto* cmd = app.add_subcommand(name, help);
   AddRemoteOptions(cmd, args->remote);
@@ -397,6 +436,34 @@ void AddRemoteCommands(CLI::App& app, CommandContext& context) {
         ->check(CLI::NonNegativeNumber);
     cmd->add_flag("--all-revisions", args->all_revisions, "also every earlier revision's copy (revisions/)");
     cmd->callback([args, &context] { context.exit_code = RunFetch(*args); });
+  }
+  {
+    auto args = std::make_shared<AdjustArgs>();
+    auto* cmd = app.add_subcommand(
+        "adjust",
+        "put one fragment of a succeeded job at a pose (16 numbers, or one of its candidate poses) and "
+        "re-solve from the global alignment on fracrecond: a new result revision");
+    AddRemoteOptions(cmd, args->remote);
+    cmd->add_option("job", args->job_id, "job id (j-...)")->required();
+    cmd->add_option("--fragment", args->fragment_id, "the fragment, e.g. F3 (not the base)")->required();
+    auto* transform =
+        cmd->add_option("--transform", args->transform,
+                        "its pose, fractured -> reduced: 16 numbers, row-major 4x4 (as in result.json)")
+            ->expected(16);
+    auto* candidate =
+        cmd->add_option("--candidate", args->candidate,
+                        "its candidate pose N (a fragment refused as ambiguous; the report draws each)")
+            ->check(CLI::PositiveNumber);
+    transform->excludes(candidate);
+    cmd->add_flag("--fix", args->fix, "keep it exactly there (else the global alignment starts there)");
+    cmd->callback([args, &context] {
+      if (args->transform.empty() && args->candidate == 0) {
+        std::cerr << "fracrecon adjust: give --transform (16 numbers) or --candidate N\n";
+        context.exit_code = 2;
+        return;
+      }
+      context.exit_code = RunAdjust(*args);
+    });
   }
 }
 

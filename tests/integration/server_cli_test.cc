@@ -2,7 +2,7 @@
 // in this process on 127.0.0.1 (ephemeral port, bearer tokens) and the built
 // `fracrecon` binary is run as a child process: `submit` on a phantom case
 // (upload with SHA-256, commit, start, progress, download), then `list`,
-// `status`, `fetch` and `cancel`; refused tokens, an unreachable server, an
+// `status`, `fetch`, `adjust` and `cancel`; refused tokens, an unreachable server, an
 // unknown job and a series that is not DICOM each fail naming the problem.
 #include <sys/wait.h>
 
@@ -17,6 +17,7 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "engine/phantom/case_writer.h"
 #include "engine/phantom/phantom.h"
@@ -159,6 +160,53 @@ TEST_F(ServerCliTest, SubmitRunsAPhantomJobAndDownloadsTheResultTheServerHolds) 
   ASSERT_EQ(fetch.exit_code, 0) << fetch.output;
   EXPECT_EQ(ReadFile(again / "result.json"), ReadFile(served / "result.json"));
   EXPECT_NE(fetch.output.find("of revision 1"), std::string::npos) << fetch.output;
+
+  // adjust: a fragment fixed at a pose given as 16 numbers makes revision 2
+  // (here its own pose moved 1 mm along x); asking for a candidate pose a
+  // placed fragment never kept, or for no pose at all, is refused.
+  const nlohmann::json first = nlohmann::json::parse(ReadFile(out / "result.json"));
+  std::string movable;
+  nlohmann::json pose;
+  for (const nlohmann::json& f : first["fragments"]) {
+    if (f["bone"] == "tibia" && f["status"] != "base") {
+      movable = f["id"];
+      pose = f["transform"];
+      break;
+    }
+  }
+  ASSERT_FALSE(movable.empty()) << "the phantom needs a non-base tibial fragment";
+  pose[0][3] = pose[0][3].get<double>() + 1.0;
+  std::string numbers;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) {
+      char text[32];
+      std::snprintf(text, sizeof text, " %.17g", pose[r][c].get<double>());
+      numbers += text;
+    }
+  const CliRun adjust = Cli(
+      "adjust " + id + " --fragment " + movable + " --transform" + numbers + " --fix --server " + address_,
+      token_);
+  ASSERT_EQ(adjust.exit_code, 0) << adjust.output;
+  EXPECT_NE(adjust.output.find("revision 2 made"), std::string::npos) << adjust.output;
+  EXPECT_NE(adjust.output.find("--revision 2"), std::string::npos) << adjust.output;
+  const fs::path adjusted = out_root / "adjusted";
+  ASSERT_EQ(Cli("fetch " + id + " --out " + adjusted.string() + " --revision 2 --server " + address_, token_)
+                .exit_code,
+            0);
+  for (const nlohmann::json& f : nlohmann::json::parse(ReadFile(adjusted / "result.json"))["fragments"]) {
+    if (f["id"] != movable) continue;
+    EXPECT_EQ(f["status"], "placed");
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c)
+        EXPECT_NEAR(f["transform"][r][c].get<double>(), pose[r][c].get<double>(), 1e-9);
+  }
+  const CliRun no_candidate =
+      Cli("adjust " + id + " --fragment " + movable + " --candidate 1 --server " + address_, token_);
+  EXPECT_EQ(no_candidate.exit_code, 1) << no_candidate.output;
+  EXPECT_NE(no_candidate.output.find("kept 0 candidate"), std::string::npos) << no_candidate.output;
+  const CliRun no_pose = Cli("adjust " + id + " --fragment " + movable + " --server " + address_, token_);
+  EXPECT_EQ(no_pose.exit_code, 2) << no_pose.output;
+  EXPECT_NE(no_pose.output.find("--candidate"), std::string::npos) << no_pose.output;
 
   // Watching a finished job answers at once with its outcome.
   const CliRun watch = Cli("watch " + id + " --server " + address_, token_);
