@@ -214,6 +214,8 @@ void ForFaceNeighbours(int64_t v, const Eigen::Vector3i& n, F&& f) {
 
 // Priority flood of one core from its markers (marker ids 1..M in `marker`,
 // 0 elsewhere): deepest voxel first, ties by index, so deterministic.
+// Hand-written: ITK's marker watershed would flood the whole grid, and the
+// caller needs each marker's contact depth, which it does not report.
 void FloodFromMarkers(const LabelVolume& cores, uint16_t core, const FloatVolume& depth,
                       std::vector<uint16_t>& marker) {
   struct Item {
