@@ -21,6 +21,9 @@ Status LoadSolveArtifacts(const std::filesystem::path&, const ReconstructOptions
   return Unavailable();
 }
 Status LoadAnalyzeArtifacts(const std::filesystem::path&, CaseState&) { return Unavailable(); }
+Result<RigidTransform> CandidatePose(const std::filesystem::path&, const std::string&, int) {
+  return Unavailable().error();
+}
 Status RunAdjustStage(const ReconstructOptions&, const FragmentAdjustment&, CaseState&, const std::filesystem::path&,
                       const Progress&) {
   return Unavailable();
