@@ -236,6 +236,61 @@ Status DecodeJpeg2000Slice(DcmDataset& data, const SliceHeader& h, int16_t* out,
   return {};
 }
 
+// Whether DCMTK 3.6.7 can scan a JPEG fragment for its bit depth. Its
+// DJCodecDecoder::scanJpegDataForBitDepth walks the markers up to the first
+// SOF and, on a TEM marker (FF 01), does not advance: it never returns. A
+// fuzzed fragment beginning FF FF FF FF 01 hung the ingest (fuzz_dicom_series,
+// decision 0085's session). This is the same walk, refusing what would hang
+// it; anything else it stops at, DCMTK refuses cleanly itself.
+Status CheckJpegScanEnds(const Uint8* data, Uint32 length, const std::string& file, unsigned long fragment) {
+  Uint32 offset = 0;
+  while (offset + 4 < length) {
+    if (data[offset] != 0xFF) return {};  // DCMTK: invalid marker, it stops
+    const Uint8 m = data[offset + 1];
+    const bool sof = m >= 0xC0 && m <= 0xCF && m != 0xC4 && m != 0xC8 && m != 0xCC;
+    if (sof) return {};
+    if (m == 0x01) {
+      return MakeError(ErrorCode::kFormat, file + ": corrupt JPEG pixel data: fragment " +
+                                               std::to_string(fragment) +
+                                               " has a TEM marker (FF 01) at byte " + std::to_string(offset) +
+                                               " before its frame header");
+    }
+    if (m == 0xFF) {
+      offset += 1;  // fill byte
+    } else if (m >= 0xD0 && m <= 0xD9) {
+      offset += 2;  // RSTn, SOI, EOI
+    } else if (m == 0xC4 || m == 0xC8 || m == 0xCC || m >= 0xDA) {
+      offset += ((Uint32{data[offset + 2]} << 8) | data[offset + 3]) + 2;  // a segment with a length
+    } else if (m > 2 && m <= 0xBF) {
+      offset += 2;  // reserved markers
+    } else {
+      return {};  // DCMTK: invalid marker, it stops
+    }
+  }
+  return {};
+}
+
+Status CheckJpegFragments(DcmDataset& data, const std::string& file) {
+  DcmElement* element = nullptr;
+  if (data.findAndGetElement(DCM_PixelData, element).bad() || element == nullptr) return {};
+  auto* pixel = dynamic_cast<DcmPixelData*>(element);
+  DcmPixelSequence* sequence = nullptr;
+  if (pixel == nullptr ||
+      pixel->getEncapsulatedRepresentation(data.getOriginalXfer(), nullptr, sequence).bad() ||
+      sequence == nullptr) {
+    return {};
+  }
+  // Item 0 is the basic offset table.
+  for (unsigned long i = 1; i < sequence->card(); ++i) {
+    DcmPixelItem* item = nullptr;
+    Uint8* bytes = nullptr;
+    if (sequence->getItem(item, i).bad() || item == nullptr) break;
+    if (item->getLength() == 0 || item->getUint8Array(bytes).bad() || bytes == nullptr) continue;
+    FRACRECON_RETURN_IF_ERROR(CheckJpegScanEnds(bytes, item->getLength(), file, i));
+  }
+  return {};
+}
+
 // Decodes one slice into out[rows*columns] (row-major, i.e. x fastest).
 Status DecodeSlice(const SliceHeader& h, int16_t* out, int64_t& clamped) {
   const std::string file = h.file.string();
@@ -249,6 +304,7 @@ Status DecodeSlice(const SliceHeader& h, int16_t* out, int64_t& clamped) {
   DcmDataset& data = *format.getDataset();
   if (IsJpeg2000(h.transfer_syntax_uid)) return DecodeJpeg2000Slice(data, h, out, clamped);
   if (DcmXfer(data.getOriginalXfer()).isEncapsulated()) {
+    FRACRECON_RETURN_IF_ERROR(CheckJpegFragments(data, file));
     const OFCondition decoded = data.chooseRepresentation(EXS_LittleEndianExplicit, nullptr);
     if (decoded.bad() || !data.canWriteXfer(EXS_LittleEndianExplicit)) {
       return MakeError(ErrorCode::kFormat, file + ": decoding " + h.transfer_syntax_name +

@@ -428,6 +428,35 @@ TEST(DicomSeries, CorruptJpeg2000FrameIsRefused) {
   EXPECT_ERROR(r, ErrorCode::kFormat, "IM00002.dcm", "JPEG 2000");
 }
 
+// DCMTK 3.6.7's scan for a JPEG fragment's bit depth never returns on a TEM
+// marker (FF 01) before the frame header; the fuzzer found a slice whose
+// fragment begins FF FF FF FF 01. It is refused, naming the fragment.
+TEST(DicomSeries, AJpegFragmentThatWouldHangTheDecoderIsRefused) {
+  TempDir tmp("jpegtem");
+  CtSeriesMetadata meta;
+  meta.transfer_syntax_uid = "1.2.840.10008.1.2.4.70";
+  WriteSeries(tmp.path(), meta);
+  EditFile(Slice(tmp.path(), 2), [](DcmDataset& d, DcmMetaInfo&) {
+    DcmElement* element = nullptr;
+    ASSERT_TRUE(d.findAndGetElement(DCM_PixelData, element).good());
+    DcmPixelSequence* sequence = nullptr;
+    ASSERT_TRUE(dynamic_cast<DcmPixelData*>(element)
+                    ->getEncapsulatedRepresentation(EXS_JPEGProcess14SV1, nullptr, sequence)
+                    .good());
+    DcmPixelItem* fragment = nullptr;
+    ASSERT_TRUE(sequence->getItem(fragment, 1).good());
+    Uint8* bytes = nullptr;
+    fragment->getUint8Array(bytes);
+    std::vector<Uint8> edited(bytes, bytes + fragment->getLength());
+    ASSERT_GT(edited.size(), 8u);
+    for (int k = 0; k < 4; ++k) edited[static_cast<size_t>(k)] = 0xFF;
+    edited[4] = 0x01;
+    fragment->putUint8Array(edited.data(), static_cast<Uint32>(edited.size()));
+  });
+  auto r = ReadDicomSeries(tmp.path());
+  EXPECT_ERROR(r, ErrorCode::kFormat, "IM00003.dcm", "TEM marker", "fragment 1", "byte 3");
+}
+
 TEST(DicomSeries, AbsurdDimensionsAreRefusedBeforeAllocating) {
   TempDir tmp("absurd");
   WriteSeries(tmp.path());
