@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 #include <string>
 #include <thread>
@@ -404,26 +405,34 @@ TEST(DicomSeries, ShortPixelDataElementIsRefused) {
   EXPECT_ERROR(r, ErrorCode::kFormat, "IM00005.dcm", "truncated pixel data", "216 bytes", "need 240");
 }
 
+// Lets `edit` change the first fragment of a slice's encapsulated pixel data
+// (written in `xfer`), then saves the file.
+void EditFirstFragment(const fs::path& file, E_TransferSyntax xfer,
+                       const std::function<void(std::vector<Uint8>&)>& edit) {
+  EditFile(file, [&](DcmDataset& d, DcmMetaInfo&) {
+    DcmElement* element = nullptr;
+    ASSERT_TRUE(d.findAndGetElement(DCM_PixelData, element).good());
+    DcmPixelSequence* sequence = nullptr;
+    ASSERT_TRUE(
+        dynamic_cast<DcmPixelData*>(element)->getEncapsulatedRepresentation(xfer, nullptr, sequence).good());
+    DcmPixelItem* fragment = nullptr;
+    ASSERT_TRUE(sequence->getItem(fragment, 1).good());
+    Uint8* bytes = nullptr;
+    fragment->getUint8Array(bytes);
+    std::vector<Uint8> edited(bytes, bytes + fragment->getLength());
+    edit(edited);
+    fragment->putUint8Array(edited.data(), static_cast<Uint32>(edited.size()));
+  });
+}
+
 TEST(DicomSeries, CorruptJpeg2000FrameIsRefused) {
   TempDir tmp("badj2k");
   CtSeriesMetadata meta;
   meta.transfer_syntax_uid = "1.2.840.10008.1.2.4.90";
   WriteSeries(tmp.path(), meta);
   // Keep only the first 40 bytes of the codestream (main header, no tile data).
-  EditFile(Slice(tmp.path(), 1), [](DcmDataset& d, DcmMetaInfo&) {
-    DcmElement* element = nullptr;
-    ASSERT_TRUE(d.findAndGetElement(DCM_PixelData, element).good());
-    DcmPixelSequence* sequence = nullptr;
-    ASSERT_TRUE(dynamic_cast<DcmPixelData*>(element)
-                    ->getEncapsulatedRepresentation(EXS_JPEG2000LosslessOnly, nullptr, sequence)
-                    .good());
-    DcmPixelItem* fragment = nullptr;
-    ASSERT_TRUE(sequence->getItem(fragment, 1).good());
-    Uint8* bytes = nullptr;
-    fragment->getUint8Array(bytes);
-    std::vector<Uint8> head(bytes, bytes + 40);
-    fragment->putUint8Array(head.data(), static_cast<Uint32>(head.size()));
-  });
+  EditFirstFragment(Slice(tmp.path(), 1), EXS_JPEG2000LosslessOnly,
+                    [](std::vector<Uint8>& bytes) { bytes.resize(40); });
   auto r = ReadDicomSeries(tmp.path());
   EXPECT_ERROR(r, ErrorCode::kFormat, "IM00002.dcm", "JPEG 2000");
 }
@@ -436,22 +445,10 @@ TEST(DicomSeries, AJpegFragmentThatWouldHangTheDecoderIsRefused) {
   CtSeriesMetadata meta;
   meta.transfer_syntax_uid = "1.2.840.10008.1.2.4.70";
   WriteSeries(tmp.path(), meta);
-  EditFile(Slice(tmp.path(), 2), [](DcmDataset& d, DcmMetaInfo&) {
-    DcmElement* element = nullptr;
-    ASSERT_TRUE(d.findAndGetElement(DCM_PixelData, element).good());
-    DcmPixelSequence* sequence = nullptr;
-    ASSERT_TRUE(dynamic_cast<DcmPixelData*>(element)
-                    ->getEncapsulatedRepresentation(EXS_JPEGProcess14SV1, nullptr, sequence)
-                    .good());
-    DcmPixelItem* fragment = nullptr;
-    ASSERT_TRUE(sequence->getItem(fragment, 1).good());
-    Uint8* bytes = nullptr;
-    fragment->getUint8Array(bytes);
-    std::vector<Uint8> edited(bytes, bytes + fragment->getLength());
-    ASSERT_GT(edited.size(), 8u);
-    for (int k = 0; k < 4; ++k) edited[static_cast<size_t>(k)] = 0xFF;
-    edited[4] = 0x01;
-    fragment->putUint8Array(edited.data(), static_cast<Uint32>(edited.size()));
+  EditFirstFragment(Slice(tmp.path(), 2), EXS_JPEGProcess14SV1, [](std::vector<Uint8>& bytes) {
+    ASSERT_GT(bytes.size(), 8u);
+    for (int k = 0; k < 4; ++k) bytes[static_cast<size_t>(k)] = 0xFF;
+    bytes[4] = 0x01;
   });
   auto r = ReadDicomSeries(tmp.path());
   EXPECT_ERROR(r, ErrorCode::kFormat, "IM00003.dcm", "TEM marker", "fragment 1", "byte 3");
