@@ -183,17 +183,28 @@ class StoredToHu {
   uint32_t mask_;
 };
 
+// The data set's encapsulated pixel data in its own transfer syntax, or
+// nullptr (no PixelData, or not encapsulated).
+DcmPixelSequence* EncapsulatedSequence(DcmDataset& data) {
+  DcmElement* element = nullptr;
+  if (data.findAndGetElement(DCM_PixelData, element).bad() || element == nullptr) return nullptr;
+  auto* pixel = dynamic_cast<DcmPixelData*>(element);
+  DcmPixelSequence* sequence = nullptr;
+  if (pixel == nullptr ||
+      pixel->getEncapsulatedRepresentation(data.getOriginalXfer(), nullptr, sequence).bad()) {
+    return nullptr;
+  }
+  return sequence;
+}
+
 Status DecodeJpeg2000Slice(DcmDataset& data, const SliceHeader& h, int16_t* out, int64_t& clamped) {
   const std::string file = h.file.string();
   DcmElement* element = nullptr;
   if (data.findAndGetElement(DCM_PixelData, element).bad() || element == nullptr) {
     return MakeError(ErrorCode::kFormat, file + ": (7FE0,0010) PixelData missing");
   }
-  auto* pixel = dynamic_cast<DcmPixelData*>(element);
-  DcmPixelSequence* sequence = nullptr;
-  if (pixel == nullptr ||
-      pixel->getEncapsulatedRepresentation(data.getOriginalXfer(), nullptr, sequence).bad() ||
-      sequence == nullptr) {
+  DcmPixelSequence* sequence = EncapsulatedSequence(data);
+  if (sequence == nullptr) {
     return MakeError(ErrorCode::kFormat,
                      file + ": JPEG 2000 transfer syntax but the pixel data is not encapsulated");
   }
@@ -271,15 +282,8 @@ Status CheckJpegScanEnds(const Uint8* data, Uint32 length, const std::string& fi
 }
 
 Status CheckJpegFragments(DcmDataset& data, const std::string& file) {
-  DcmElement* element = nullptr;
-  if (data.findAndGetElement(DCM_PixelData, element).bad() || element == nullptr) return {};
-  auto* pixel = dynamic_cast<DcmPixelData*>(element);
-  DcmPixelSequence* sequence = nullptr;
-  if (pixel == nullptr ||
-      pixel->getEncapsulatedRepresentation(data.getOriginalXfer(), nullptr, sequence).bad() ||
-      sequence == nullptr) {
-    return {};
-  }
+  DcmPixelSequence* sequence = EncapsulatedSequence(data);
+  if (sequence == nullptr) return {};
   // Item 0 is the basic offset table.
   for (unsigned long i = 1; i < sequence->card(); ++i) {
     DcmPixelItem* item = nullptr;
