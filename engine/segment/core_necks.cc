@@ -36,6 +36,21 @@ struct MergeTree {
   }
 };
 
+// Calls f(u) for each face neighbour u of voxel v on a grid of size n.
+template <typename F>
+void ForFaceNeighbours(int64_t v, const Eigen::Vector3i& n, F&& f) {
+  const int64_t sy = n.x(), sz = int64_t{n.x()} * n.y();
+  const int i = static_cast<int>(v % n.x());
+  const int j = static_cast<int>((v / n.x()) % n.y());
+  const int l = static_cast<int>(v / sz);
+  if (i > 0) f(v - 1);
+  if (i + 1 < n.x()) f(v + 1);
+  if (j > 0) f(v - sy);
+  if (j + 1 < n.y()) f(v + sy);
+  if (l > 0) f(v - sz);
+  if (l + 1 < n.z()) f(v + sz);
+}
+
 }  // namespace
 
 Result<SplitCores> SplitCoresAtNecks(const Components& cores, const FloatVolume& depth,
@@ -66,33 +81,23 @@ Result<SplitCores> SplitCoresAtNecks(const Components& cores, const FloatVolume&
   std::vector<int32_t> node_of(cores.labels.voxels.size(), -1);
 
   const Eigen::Vector3i n = cores.labels.geometry.size;
-  const int64_t sx = 1, sy = n.x(), sz = int64_t{n.x()} * n.y();
   MergeTree tree(order.size());
   std::vector<uint8_t> contact(order.size(), 0);
   std::vector<std::pair<int32_t, int32_t>> kept_apart;  // nodes of the two parts when they met
   for (size_t k = 0; k < order.size(); ++k) {
     const int64_t v = order[k].index;
-    const int i = static_cast<int>(v % n.x());
-    const int j = static_cast<int>((v / n.x()) % n.y());
-    const int l = static_cast<int>(v / sz);
     // The roots of the face neighbours already flooded.
     std::array<int32_t, 6> roots{};
     int count = 0;
     const uint16_t own = cores.labels.voxels[static_cast<size_t>(v)];
-    auto visit = [&](bool inside, int64_t u) {
-      if (!inside || cores.labels.voxels[static_cast<size_t>(u)] != own) return;
+    ForFaceNeighbours(v, n, [&](int64_t u) {
+      if (cores.labels.voxels[static_cast<size_t>(u)] != own) return;
       const int32_t node = node_of[static_cast<size_t>(u)];
       if (node < 0) return;
       const int32_t root = tree.Find(node);
       if (std::find(roots.begin(), roots.begin() + count, root) == roots.begin() + count)
         roots[count++] = root;
-    };
-    visit(i > 0, v - sx);
-    visit(i + 1 < n.x(), v + sx);
-    visit(j > 0, v - sy);
-    visit(j + 1 < n.y(), v + sy);
-    visit(l > 0, v - sz);
-    visit(l + 1 < n.z(), v + sz);
+    });
     const auto self = static_cast<int32_t>(k);
     node_of[static_cast<size_t>(v)] = self;
     if (count == 0) continue;  // a new peak
@@ -195,21 +200,6 @@ std::vector<Section> SlicePartsOfCores(const LabelVolume& cores, int axis, int s
     }
   }
   return sections;
-}
-
-// Calls f(u) for each face neighbour u of voxel v on a grid of size n.
-template <typename F>
-void ForFaceNeighbours(int64_t v, const Eigen::Vector3i& n, F&& f) {
-  const int64_t sy = n.x(), sz = int64_t{n.x()} * n.y();
-  const int i = static_cast<int>(v % n.x());
-  const int j = static_cast<int>((v / n.x()) % n.y());
-  const int l = static_cast<int>(v / sz);
-  if (i > 0) f(v - 1);
-  if (i + 1 < n.x()) f(v + 1);
-  if (j > 0) f(v - sy);
-  if (j + 1 < n.y()) f(v + sy);
-  if (l > 0) f(v - sz);
-  if (l + 1 < n.z()) f(v + sz);
 }
 
 // Priority flood of one core from its markers (marker ids 1..M in `marker`,
