@@ -4,7 +4,7 @@ list(FILTER BENCH_SOURCES EXCLUDE REGEX "/bench_load\\.cc$")  # needs the server
 foreach(src ${BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE fracrecon_engine fracrecon_warnings TBB::tbb CLI11::CLI11)
+  target_link_libraries(${name} PRIVATE fracrecon_engine fracrecon_large_allocations fracrecon_warnings TBB::tbb CLI11::CLI11)
 endforeach()
 
 # Google Benchmark micro-benchmarks of the hot kernels (Debian libbenchmark-dev);
@@ -13,7 +13,7 @@ find_package(benchmark QUIET)
 if(benchmark_FOUND)
   add_executable(micro_benchmarks micro_benchmarks.cc)
   target_link_libraries(micro_benchmarks PRIVATE fracrecon_solve fracrecon_surface fracrecon_segment fracrecon_core
-    fracrecon_vtk fracrecon_warnings benchmark::benchmark)
+    fracrecon_vtk fracrecon_large_allocations fracrecon_warnings benchmark::benchmark)
 else()
   message(STATUS "Google Benchmark not found (apt-get install libbenchmark-dev): micro_benchmarks not built")
 endif()
@@ -22,5 +22,6 @@ endif()
 # clients, jobs/hour); built only with the server (server/ defines its libraries).
 if(FRACRECON_WITH_SERVER)
   add_executable(bench_load bench_load.cc)
-  target_link_libraries(bench_load PRIVATE fracrecon_server_api fracrecon_phantom fracrecon_warnings CLI11::CLI11)
+  target_link_libraries(bench_load PRIVATE fracrecon_server_api fracrecon_phantom fracrecon_large_allocations
+    fracrecon_warnings CLI11::CLI11)
 endif()

@@ -8,7 +8,7 @@ if(NOT FRACRECON_WITH_SERVER)
 endif()
 add_executable(fracrecon ${CLIENT_SOURCES})
 target_compile_definitions(fracrecon PRIVATE FRACRECON_VERSION="${PROJECT_VERSION}")
-target_link_libraries(fracrecon PRIVATE fracrecon_engine fracrecon_warnings CLI11::CLI11
+target_link_libraries(fracrecon PRIVATE fracrecon_engine fracrecon_large_allocations fracrecon_warnings CLI11::CLI11
   spdlog::spdlog nlohmann_json::nlohmann_json)
 if(FRACRECON_WITH_SERVER)
   find_package(OpenSSL REQUIRED)

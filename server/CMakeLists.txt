@@ -62,4 +62,5 @@ target_link_libraries(fracrecon_server_dicom
 
 add_executable(fracrecond main.cc)
 target_compile_definitions(fracrecond PRIVATE FRACRECON_VERSION="${PROJECT_VERSION}")
-target_link_libraries(fracrecond PRIVATE fracrecon_server_api fracrecon_server_dicom fracrecon_warnings CLI11::CLI11)
+target_link_libraries(fracrecond PRIVATE fracrecon_server_api fracrecon_server_dicom fracrecon_large_allocations
+  fracrecon_warnings CLI11::CLI11)

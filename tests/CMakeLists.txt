@@ -21,7 +21,7 @@ function(fracrecon_add_tests dir label)
     string(REPLACE "/" "_" prefix ${dir})
     set(target ${prefix}_${name})
     add_executable(${target} ${src})
-    target_link_libraries(${target} PRIVATE ${ARG_LIBS} fracrecon_test_support fracrecon_warnings
+    target_link_libraries(${target} PRIVATE ${ARG_LIBS} fracrecon_test_support fracrecon_large_allocations fracrecon_warnings
       GTest::gtest GTest::gtest_main GTest::gmock)
     # Prefix test names with the executable so `ctest -R io_dicom` selects by file.
     gtest_discover_tests(${target} TEST_PREFIX "${target}." PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
