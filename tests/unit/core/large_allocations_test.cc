@@ -14,6 +14,8 @@
 namespace fracrecon {
 namespace {
 
+#ifdef FRACRECON_LARGE_ALLOCATIONS
+
 // The VmFlags of the mapping of /proc/self/smaps that holds `address`
 // (empty when none does).
 std::string VmFlagsAt(const void* address) {
@@ -33,8 +35,6 @@ std::string VmFlagsAt(const void* address) {
   }
   return {};
 }
-
-#ifdef FRACRECON_LARGE_ALLOCATIONS
 
 TEST(LargeAllocations, AVolumeSizedBlockStartsOnAHugePage) {
   const std::vector<float> volume(kLargeAllocationBytes / sizeof(float) + 1, 0.0f);
