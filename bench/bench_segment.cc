@@ -40,6 +40,19 @@ double PeakRssMiB() {
   return static_cast<double>(usage.ru_maxrss) / 1024.0;
 }
 
+// --verbose: every contact the merge step judged (segment.h RegionContact).
+void PrintContacts(const segment::SegmentResult& s) {
+  for (const segment::RegionContact& c : s.contacts) {
+    std::printf(
+        "  contact %8.0f | %8.0f mm3 at (%.0f %.0f %.0f): faces %lld ratio %.2f HU %.0f (bound %.0f) gap "
+        "share %.2f "
+        "depth %.1f of %.1f mm: %s\n",
+        c.volume_mm3[0], c.volume_mm3[1], c.centre_mm.x(), c.centre_mm.y(), c.centre_mm.z(),
+        static_cast<long long>(c.faces), c.ratio, c.mean_hu, c.dense_hu, c.gap_share, c.depth_mm,
+        c.shallower_depth_mm, std::string(segment::OutcomeName(c.outcome)).c_str());
+  }
+}
+
 struct FragmentScore {
   int truth_label;
   double truth_mm3;
@@ -239,6 +252,7 @@ int RunPhantomSeed(uint64_t seed, phantom::PhantomSize size, double min_mm3, See
                 merged ? "  MERGED with tibia" : "");
   }
   if (g_verbose) {
+    PrintContacts(result->segmentation);
     const auto& lv = result->segmentation.levels;
     std::printf("  levels soft %.0f (sigma %.0f) bone %.0f cortical %.0f HU\n", lv.soft_tissue_hu, lv.soft_tissue_sigma_hu,
                 lv.bone_threshold_hu, lv.cortical_threshold_hu);
@@ -299,6 +313,7 @@ int RunOne(const std::string& ct_path, const std::string& truth_path, double min
       total, PeakRssMiB(), lv.soft_tissue_hu, lv.bone_threshold_hu, lv.cortical_threshold_hu,
       result->segmentation.seeds, result->segmentation.merges, result->segmentation.neck_cuts,
       result->segmentation.shaft_cuts, result->regions.size());
+  if (g_verbose) PrintContacts(result->segmentation);
   if (!g_gap_diff.empty()) {
     // Where GapOptions::uneven_flanks changes the gaps (decision 0081): 1 =
     // a gap either way, 2 = a gap only with uneven flanks, 3 = only without.
@@ -391,7 +406,9 @@ int main(int argc, char** argv) {
   app.add_option("--gap-min-hu", g_options.segment.gaps.min_contrast_hu, "GapOptions::min_contrast_hu");
   app.add_option("--gap-dense-fraction", g_options.segment.gaps.dense_side_fraction, "GapOptions::dense_side_fraction");
   app.add_option("--gap-step-mm", g_options.segment.gaps.min_step_mm, "GapOptions::min_step_mm (0 = one voxel)");
-  app.add_flag("--verbose", g_verbose, "phantom mode: print levels and what each region holds");
+  app.add_flag(
+      "--verbose", g_verbose,
+      "print every contact the merge step judged; phantom mode also the levels and what each region holds");
   app.add_flag("!--no-gaps", g_options.segment.split_at_gaps, "SegmentOptions::split_at_gaps off");
   app.add_flag("--gap-uneven-flanks", g_options.segment.gaps.uneven_flanks,
                "GapOptions::uneven_flanks on (flanks at r = 1 and r = 2 also make a gap; decision 0081)");

@@ -88,6 +88,23 @@ Status WriteSegmentStage(const SegmentStageResult& result, const Volume& ct, con
         {"surface_components", r.surface.components},
     });
   }
+  // What the merge step judged (segment.h RegionContact): where two grown
+  // regions met and why they were merged or kept apart.
+  nlohmann::json contacts = nlohmann::json::array();
+  for (const segment::RegionContact& c : result.segmentation.contacts) {
+    contacts.push_back({
+        {"volumes_mm3", {c.volume_mm3[0], c.volume_mm3[1]}},
+        {"centre_mm", Vec(c.centre_mm)},
+        {"faces", c.faces},
+        {"ratio", c.ratio},
+        {"mean_hu", c.mean_hu},
+        {"density_bound_hu", c.dense_hu},
+        {"gap_share", c.gap_share},
+        {"depth_mm", c.depth_mm},
+        {"shallower_depth_mm", c.shallower_depth_mm},
+        {"outcome", std::string(segment::OutcomeName(c.outcome))},
+    });
+  }
   nlohmann::json timings = nlohmann::json::object();
   for (const auto& [name, s] : result.segmentation.timings_s) timings["segment." + name] = s;
   for (const auto& [name, s] : result.timings_s) timings[name] = s;
@@ -109,6 +126,7 @@ Status WriteSegmentStage(const SegmentStageResult& result, const Volume& ct, con
         {"masked_background", levels.masked_background}}},
       {"seeds", result.segmentation.seeds},
       {"merges", result.segmentation.merges},
+      {"contacts", contacts},
       {"neck_cuts", result.segmentation.neck_cuts},
       {"shaft_cuts", result.segmentation.shaft_cuts},
       {"dropped_specks", result.segmentation.dropped_specks},

@@ -274,6 +274,7 @@ struct Contact {
   int64_t gap_faces = 0;  // faces with a fracture-gap voxel on either side
   double hu_sum = 0;
   float max_depth_mm = 0;  // deepest face (the shallower side's depth)
+  Eigen::Vector3d index_sum = Eigen::Vector3d::Zero();  // of the face midpoints
 };
 
 // Whether the grown regions show an ankle: a talus and a fibula beside the
@@ -306,8 +307,8 @@ std::vector<float> RegionMaxDepths(const LabelVolume& labels, const FloatVolume&
 // contacts are where touching fragments meet, and stay as boundaries.
 int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& holes, const Mask& gaps,
                  const FloatVolume* depth, const ScanLevels& levels, const SegmentOptions& options,
-                 int label_count, const BoneRoles& provisional,
-                 const std::vector<std::pair<int, int>>& necks) {
+                 int label_count, const BoneRoles& provisional, const std::vector<std::pair<int, int>>& necks,
+                 std::vector<RegionContact>& judged) {
   const Eigen::Vector3i n = labels.geometry.size;
   std::map<std::pair<int, int>, Contact> contacts;
   std::vector<int64_t> volume(static_cast<size_t>(label_count) + 1, 0);
@@ -339,6 +340,8 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
           if (!b || b == a) continue;
           Contact& c = contacts[{std::min(a, b), std::max(a, b)}];
           ++c.faces;
+          c.index_sum += Eigen::Vector3d(i, j, k);
+          c.index_sum[axis] += 0.5;
           c.gap_faces += gaps.voxels[static_cast<size_t>(p)] || gaps.voxels[static_cast<size_t>(p + strides[axis])];
           if (depth != nullptr) {
             c.max_depth_mm = std::max(c.max_depth_mm, std::min(depth->voxels[static_cast<size_t>(p)],
@@ -391,9 +394,33 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
     const float shallower = std::min(max_depth[static_cast<size_t>(a)], max_depth[static_cast<size_t>(b)]);
     const bool thick_neck = depth != nullptr && options.neck_merge_fraction > 0 &&
                             contact.max_depth_mm >= options.neck_merge_fraction * shallower;
-    if (mean_hu < dense_hu || (ratio < options.merge_contact_ratio && !thick_neck)) continue;
+    RegionContact& entry = judged.emplace_back();
+    const auto voxel_mm3 = labels.geometry.spacing_mm.prod();
+    entry.volume_mm3 = {voxel_mm3 * static_cast<double>(std::max(volume[static_cast<size_t>(a)],
+                                                                 volume[static_cast<size_t>(b)])),
+                        voxel_mm3 * smaller};
+    entry.centre_mm = labels.geometry.IndexToWorld(contact.index_sum / static_cast<double>(contact.faces));
+    entry.faces = contact.faces;
+    entry.ratio = ratio;
+    entry.mean_hu = mean_hu;
+    entry.dense_hu = dense_hu;
+    entry.gap_share = static_cast<double>(contact.gap_faces) / static_cast<double>(contact.faces);
+    entry.depth_mm = contact.max_depth_mm;
+    entry.shallower_depth_mm = shallower;
+    using Outcome = RegionContact::Outcome;
+    if (mean_hu < dense_hu) {
+      entry.outcome = Outcome::kSparse;
+      continue;
+    }
+    if (ratio < options.merge_contact_ratio && !thick_neck) {
+      entry.outcome = Outcome::kNarrow;
+      continue;
+    }
     // A contact along a fracture gap is a fracture, however dense the blur made it.
-    if (static_cast<double>(contact.gap_faces) > options.merge_max_gap_share * static_cast<double>(contact.faces)) continue;
+    if (entry.gap_share > options.merge_max_gap_share) {
+      entry.outcome = Outcome::kAlongGap;
+      continue;
+    }
     // Into a separate bone only through a neck about as deep as the
     // shallower of the two regions; and regions whose cores were cut apart at
     // a neck rejoin only through a contact as deep as the cut asked (decision 0077).
@@ -405,7 +432,10 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
                                               ? options.joint_neck_fraction
                                               : 0.0,
                                           necked ? options.core_neck_fraction : 0.0);
-    if (contact.max_depth_mm < neck_fraction * shallower) continue;
+    if (contact.max_depth_mm < neck_fraction * shallower) {
+      entry.outcome = Outcome::kNoNeck;
+      continue;
+    }
     const int keep = std::min(a, b), drop = std::max(a, b);
     separate[static_cast<size_t>(keep)] |= separate[static_cast<size_t>(drop)];
     parent[static_cast<size_t>(drop)] = keep;
@@ -702,6 +732,22 @@ BoneRoles IdentifyBones(const LabelVolume& labels, const std::vector<int>& by_si
 }
 }  // namespace
 
+std::string_view OutcomeName(RegionContact::Outcome outcome) {
+  switch (outcome) {
+    case RegionContact::Outcome::kMerged:
+      return "merged";
+    case RegionContact::Outcome::kSparse:
+      return "sparse";
+    case RegionContact::Outcome::kNarrow:
+      return "narrow";
+    case RegionContact::Outcome::kAlongGap:
+      return "along a gap";
+    case RegionContact::Outcome::kNoNeck:
+      return "no neck";
+  }
+  return "merged";
+}
+
 std::string_view BoneName(Bone bone) {
   switch (bone) {
     case Bone::kTibia: return "tibia";
@@ -939,7 +985,7 @@ Result<SegmentResult> Segment(const Volume& ct, const SegmentOptions& options, c
   progress.Report(0.7, "merging");
 
   result.merges = MergeRegions(labels, smoothed, holes, gaps, depth ? &*depth : nullptr, levels, options,
-                               label_count, provisional, necks);
+                               label_count, provisional, necks, result.contacts);
   finish_step("merge");
   RefineBoundary(labels, smoothed,
                  EdgeModelOf(levels, options.boundary_level_fraction, options.boundary_thin_cortex),

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "engine/core/progress.h"
@@ -132,6 +133,30 @@ struct SegmentedRegion {
   std::array<int, 3> bbox_min{0, 0, 0}, bbox_max{0, 0, 0};  // voxel indices, inclusive
 };
 
+// One contact between two grown regions, as the merge step judged it
+// (MergeRegions in segment.cc; the SegmentOptions::merge_* fields). For
+// diagnosis: a wrong merge or a fragment left in two shows here why.
+struct RegionContact {
+  enum class Outcome {
+    kMerged,
+    kSparse,    // mean HU below the density bound
+    kNarrow,    // ratio below merge_contact_ratio and no thick neck
+    kAlongGap,  // more than merge_max_gap_share of the faces touch a fracture gap
+    kNoNeck,    // a separate bone, or cores cut at a neck, and the contact is too shallow
+  };
+  std::array<double, 2> volume_mm3{};                   // the two regions (as merged so far), larger first
+  Eigen::Vector3d centre_mm = Eigen::Vector3d::Zero();  // mean of the contact faces (patient mm)
+  int64_t faces = 0;
+  double ratio = 0;               // faces / (smaller volume in voxels)^(2/3)
+  double mean_hu = 0;             // of the contact faces
+  double dense_hu = 0;            // the density bound it was held to
+  double gap_share = 0;           // share of faces touching a fracture gap
+  double depth_mm = 0;            // the contact's deepest face inside bone
+  double shallower_depth_mm = 0;  // the shallower region's deepest voxel
+  Outcome outcome = Outcome::kMerged;
+};
+std::string_view OutcomeName(RegionContact::Outcome outcome);
+
 struct SegmentResult {
   // 0 background; tibial fragments 1..K (1 = base, then by decreasing volume),
   // then fibula, then talus (when found).
@@ -140,6 +165,7 @@ struct SegmentResult {
   ScanLevels levels;
   int seeds = 0;           // cortical seeds before merging
   int merges = 0;          // region merges performed
+  std::vector<RegionContact> contacts;  // every contact the merge step judged, widest first
   int neck_cuts = 0;       // pairs of cores cut apart at a neck (SegmentOptions::core_neck_fraction)
   int shaft_cuts = 0;      // pairs of cores cut apart between two shafts (SegmentOptions::shaft_split)
   int64_t gap_voxels = 0;  // fracture-gap voxels found (fracture_gaps.h)

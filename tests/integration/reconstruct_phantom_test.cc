@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "engine/evaluate/evaluate.h"
 #include "engine/io/result_io.h"
@@ -66,6 +67,18 @@ void ExpectResultDirectory(const fs::path& out) {
   for (const char* stage : {"segment", "solve", "analyze", "total"}) {
     EXPECT_TRUE(read->timings_s.count(stage)) << stage;
   }
+  // segment.json says what the merge step judged, consistently with its count.
+  std::ifstream segment_json(out / "segment.json");
+  const auto segment = nlohmann::json::parse(segment_json, nullptr, false);
+  ASSERT_TRUE(segment.is_object()) << "segment.json does not parse";
+  ASSERT_TRUE(segment.contains("contacts") && segment["contacts"].is_array());
+  int merged = 0;
+  for (const auto& c : segment["contacts"]) {
+    EXPECT_EQ(c["centre_mm"].size(), 3u);
+    EXPECT_GT(c["faces"].get<int64_t>(), 0);
+    merged += c["outcome"] == "merged";
+  }
+  EXPECT_EQ(merged, segment["merges"].get<int>());
   std::ifstream html(out / "report.html");
   std::stringstream text;
   text << html.rdbuf();

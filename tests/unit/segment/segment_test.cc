@@ -1,5 +1,6 @@
 #include "engine/segment/segment.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -359,6 +360,33 @@ TEST(Segment, AFibulaJoinedToTheTibiaAtTheAnkleIsCutOffAtTheJoin) {
   EXPECT_EQ(joined->shaft_cuts, 0);
   for (const auto& region : joined->regions) EXPECT_NE(region.bone, Bone::kFibula);
   EXPECT_EQ(BestMatch(*joined, scene.truth, 1), BestMatch(*joined, scene.truth, 2));
+}
+
+TEST(Segment, TheMergeStepSaysWhereTwoFragmentsMetAndWhyTheyStayApart) {
+  const auto r = Segment(ShaftsJoinedAtTheAnkle().ct);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  ASSERT_FALSE(r->contacts.empty());
+  // Widest first; the widest is where the shaft cut's flood met, in the bar
+  // (0 < x < 7, |y| < 3.2, -22 < z < -10). Dense, but narrower than a
+  // merge needs (ratio 0.46 when written) and not deep enough for a thick neck.
+  const RegionContact& bar = r->contacts.front();
+  EXPECT_GT(bar.centre_mm.x(), -1.0);
+  EXPECT_LT(bar.centre_mm.x(), 8.0);
+  EXPECT_LT(std::abs(bar.centre_mm.y()), 3.5);
+  EXPECT_GT(bar.centre_mm.z(), -23.0);
+  EXPECT_LT(bar.centre_mm.z(), -9.0);
+  EXPECT_EQ(bar.outcome, RegionContact::Outcome::kNarrow)
+      << OutcomeName(bar.outcome) << " ratio " << bar.ratio;
+  EXPECT_LT(bar.ratio, SegmentOptions{}.merge_contact_ratio);
+  EXPECT_GT(bar.faces, 0);
+  EXPECT_LT(bar.depth_mm, bar.shallower_depth_mm);
+  EXPECT_GE(bar.volume_mm3[0], bar.volume_mm3[1]);
+  for (size_t c = 1; c < r->contacts.size(); ++c) EXPECT_LE(r->contacts[c].faces, r->contacts[c - 1].faces);
+  // The log and the count agree.
+  const auto merged = std::count_if(r->contacts.begin(), r->contacts.end(), [](const RegionContact& c) {
+    return c.outcome == RegionContact::Outcome::kMerged;
+  });
+  EXPECT_EQ(merged, r->merges);
 }
 
 TEST(Segment, RejectsScanWithoutBone) {
