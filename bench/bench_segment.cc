@@ -44,9 +44,8 @@ double PeakRssMiB() {
 void PrintContacts(const segment::SegmentResult& s) {
   for (const segment::RegionContact& c : s.contacts) {
     std::printf(
-        "  contact %8.0f | %8.0f mm3 at (%.0f %.0f %.0f): faces %lld ratio %.2f HU %.0f (bound %.0f) gap "
-        "share %.2f "
-        "depth %.1f of %.1f mm: %s\n",
+        "  contact %8.0f | %8.0f mm3 at (%.0f %.0f %.0f): faces %lld ratio %.2f HU %.0f (bound %.0f) "
+        "gap share %.2f depth %.1f of %.1f mm: %s\n",
         c.volume_mm3[0], c.volume_mm3[1], c.centre_mm.x(), c.centre_mm.y(), c.centre_mm.z(),
         static_cast<long long>(c.faces), c.ratio, c.mean_hu, c.dense_hu, c.gap_share, c.depth_mm,
         c.shallower_depth_mm, std::string(segment::OutcomeName(c.outcome)).c_str());

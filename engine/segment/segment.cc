@@ -360,6 +360,7 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
     const auto c = interior_count[static_cast<size_t>(l)];
     return c > 0 ? interior_sum[static_cast<size_t>(l)] / static_cast<double>(c) : levels.bone_threshold_hu;
   };
+  const double voxel_mm3 = labels.geometry.spacing_mm.prod();  // for the contact log
   std::vector<int> parent(static_cast<size_t>(label_count) + 1);
   std::iota(parent.begin(), parent.end(), 0);
   auto find = [&](int x) {
@@ -395,7 +396,6 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
     const bool thick_neck = depth != nullptr && options.neck_merge_fraction > 0 &&
                             contact.max_depth_mm >= options.neck_merge_fraction * shallower;
     RegionContact& entry = judged.emplace_back();
-    const auto voxel_mm3 = labels.geometry.spacing_mm.prod();
     entry.volume_mm3 = {voxel_mm3 * static_cast<double>(std::max(volume[static_cast<size_t>(a)],
                                                                  volume[static_cast<size_t>(b)])),
                         voxel_mm3 * smaller};
@@ -417,7 +417,8 @@ int MergeRegions(LabelVolume& labels, const FloatVolume& smoothed, const Mask& h
       continue;
     }
     // A contact along a fracture gap is a fracture, however dense the blur made it.
-    if (entry.gap_share > options.merge_max_gap_share) {
+    if (static_cast<double>(contact.gap_faces) >
+        options.merge_max_gap_share * static_cast<double>(contact.faces)) {
       entry.outcome = Outcome::kAlongGap;
       continue;
     }
